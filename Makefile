@@ -1,0 +1,18 @@
+# fst_ros: the two set-up commands (see README.md).
+#   make demo   - the main job
+#   make test   - the whole test suite
+# Both create or reuse the virtual environment .venv (scripts/bootstrap_env.sh).
+FST_VENV ?= $(CURDIR)/.venv
+export FST_VENV
+PY := $(FST_VENV)/bin/python
+PYTEST_ARGS ?=
+
+.PHONY: env demo test
+env:
+	@scripts/bootstrap_env.sh
+
+demo: env
+	@$(PY) -m fst_ros.cli.demo
+
+test: env
+	@$(PY) -m pytest $(PYTEST_ARGS)

@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Create or reuse the project's virtual environment and install the pinned dependencies.
+#
+#   scripts/bootstrap_env.sh        -> prints nothing on success when the venv is up to date
+#
+# Environment:
+#   FST_VENV      venv directory (default: .venv in the repository)
+#   PYTHON        interpreter used to create the venv (default: python3)
+#   FST_ROS_FROM  where rclpy comes from: auto (default) | wheels | system
+#                 auto = "system" when ROS_DISTRO=jazzy is sourced and rclpy imports,
+#                 otherwise "wheels" (ROS 2 Jazzy from PyPI wheels into the venv).
+# Installing again is a no-op (no download) unless the lock file, the mode or the package
+# metadata changed: a stamp in the venv records what was installed.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+venv=${FST_VENV:-$repo/.venv}
+py=${PYTHON:-python3}
+from=${FST_ROS_FROM:-auto}
+lock=$repo/requirements/lock.txt
+
+case "$from" in
+  auto)
+    if [ "${ROS_DISTRO:-}" = jazzy ] && "$py" -c 'import rclpy' >/dev/null 2>&1; then
+      mode=system
+    else
+      mode=wheels
+    fi ;;
+  wheels|system) mode=$from ;;
+  *) echo "bootstrap_env: FST_ROS_FROM must be auto, wheels or system (got '$from')" >&2; exit 2 ;;
+esac
+if [ "$mode" = system ] && ! "$py" -c 'import rclpy' >/dev/null 2>&1; then
+  echo "bootstrap_env: FST_ROS_FROM=system but '$py' cannot import rclpy;" \
+       "source /opt/ros/jazzy/setup.bash first" >&2
+  exit 2
+fi
+
+stamp_input() {
+  echo "mode=$mode"
+  "$py" -c 'import sys; print(sys.version)'
+  cat "$lock" "$repo/setup.py" "$repo/setup.cfg" "$repo/package.xml"
+}
+want=$(stamp_input | sha256sum | cut -d' ' -f1)
+stamp=$venv/.fst_ros_stamp
+if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+  exit 0
+fi
+
+echo "bootstrap_env: preparing $venv (ROS 2 from: $mode)" >&2
+if [ ! -x "$venv/bin/python" ]; then
+  if [ "$mode" = system ]; then
+    "$py" -m venv --system-site-packages "$venv"
+  else
+    "$py" -m venv "$venv"
+  fi
+fi
+vpy=$venv/bin/python
+pipq() { "$vpy" -m pip install -q --disable-pip-version-check --prefer-binary "$@"; }
+
+if [ "$mode" = wheels ]; then
+  pipq -r "$lock"
+else
+  # A sourced ROS 2 install provides rclpy, the message packages and (through its own
+  # dependencies) numpy and PyYAML, built together: keep those, install the rest of the lock.
+  reqs=$(mktemp)
+  trap 'rm -f "$reqs"' EXIT
+  grep -v -E '^(ros-|#)' "$lock" > "$reqs.all"
+  for mod_pkg in numpy:numpy scipy:scipy yaml:PyYAML; do
+    mod=${mod_pkg%%:*}; pkg=${mod_pkg##*:}
+    if "$vpy" -c "import $mod" >/dev/null 2>&1; then
+      grep -v -i -E "^$pkg==" "$reqs.all" > "$reqs" && mv "$reqs" "$reqs.all"
+    fi
+  done
+  mv "$reqs.all" "$reqs"
+  pipq --no-deps -r "$reqs"
+fi
+pipq --no-deps --no-build-isolation -e "$repo"
+"$vpy" -c 'import rclpy, numpy, scipy, mcap, rosbags, fst_ros' \
+  || { echo "bootstrap_env: the environment does not import; see above" >&2; exit 1; }
+echo "$want" > "$stamp"
+echo "bootstrap_env: ready ($("$vpy" -V), rclpy from $mode)" >&2

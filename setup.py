@@ -1,0 +1,36 @@
+"""ament_python build of fst_ros (colcon build, or pip install for a virtual environment)."""
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'fst_ros'
+
+
+def _files(pattern):
+    return sorted(glob(pattern))
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['tests', 'tests.*', 'benchmarks']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        (os.path.join('share', package_name, 'config'), _files('config/*.yaml')),
+        (os.path.join('share', package_name, 'msg_docs'), _files('msg_docs/*.md')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='fst_ros maintainers',
+    maintainer_email='maintainers@users.noreply.fstros.example',
+    description='Wheel-rail force prediction over discontinuous floating-slab track (ROS 2).',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'fst-demo = fst_ros.cli.demo:main',
+        ],
+    },
+)

@@ -1,0 +1,60 @@
+"""Shared fixtures: an isolated ROS_DOMAIN_ID per test, the repository root."""
+import os
+import socket
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _reserve_domain_id():
+    """Reserve a free ROS domain id in 1..100 by binding TCP 32768+id (domain_coordinator scheme).
+
+    Returns (domain_id, socket); the id stays reserved while the socket is open.
+    """
+    start = os.getpid() % 100
+    for k in range(100):
+        domain_id = 1 + (start + k) % 100
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            sock.bind(('127.0.0.1', 32768 + domain_id))
+        except OSError:
+            sock.close()
+            continue
+        return domain_id, sock
+    raise RuntimeError('no free ROS domain id in 1..100')
+
+
+@pytest.fixture
+def repo_root():
+    """Path of the repository checkout."""
+    return REPO
+
+
+@pytest.fixture
+def ros_domain_id(monkeypatch):
+    """An isolated ROS_DOMAIN_ID (set in os.environ for subprocesses), discovery on localhost."""
+    domain_id, sock = _reserve_domain_id()
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    try:
+        yield domain_id
+    finally:
+        sock.close()
+
+
+@pytest.fixture
+def ros_domain_id_factory(monkeypatch):
+    """Reserve further isolated domain ids (for isolation checks); returns a callable."""
+    held = []
+
+    def make():
+        domain_id, sock = _reserve_domain_id()
+        held.append(sock)
+        return domain_id
+
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    yield make
+    for sock in held:
+        sock.close()
