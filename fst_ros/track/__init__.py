@@ -1,0 +1,1 @@
+"""Track models of the floating-slab track (no ROS import)."""

@@ -1,0 +1,1 @@
+"""Half-vehicle coupling, harmonic tables and the online solver (no ROS import)."""
