@@ -31,6 +31,7 @@ setup(
     entry_points={
         'console_scripts': [
             'fst-demo = fst_ros.cli.demo:main',
+            'fst-bag = fst_ros.ros.bag_cli:main',
         ],
     },
 )
