@@ -32,6 +32,7 @@ setup(
         'console_scripts': [
             'fst-demo = fst_ros.cli.demo:main',
             'fst-bag = fst_ros.ros.bag_cli:main',
+            'fst-track-figures = fst_ros.track.figures:main',
         ],
     },
 )

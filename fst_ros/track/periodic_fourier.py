@@ -47,7 +47,7 @@ from fst_ros.track.quadrature import integrate_real_line
 from fst_ros.track.waves import diagonal_terms, n_waves, scaled_wave, wave_reference, wave_roots
 
 COMPONENTS = ('rail', 'slab')
-DEFAULT_RTOL = 1e-7
+DEFAULT_RTOL = 1e-6
 
 
 @dataclass
@@ -277,7 +277,7 @@ class QuadratureSettings:
 
     rtol: float = DEFAULT_RTOL      #: target error relative to the largest output modulus
     core_factor: float = 6.0        #: core half-width X = 2 pi (nmax + 1)/L + core_factor k_c
-    step_factor: float = 0.5        #: initial panel width = step_factor * finest feature scale
+    step_factor: float = 1.0        #: initial panel width = step_factor * finest feature scale
     max_nodes: int = 400_000        #: node budget of the adaptive refinement
 
 
@@ -363,23 +363,28 @@ def moving_load_response(track, speed, omega0, s, *, component='rail', offset=0.
 
 
 def harmonic_receptance(track, speed, S, *, omega0=0.0, outputs=(('rail', 0.0),),
-                        settings=None, progress=None):
+                        columns=None, settings=None, progress=None):
     """Harmonic receptance matrices H (m/N) at speed v (m/s) for harmonics |p|, |n| <= S.
 
     Returns a :class:`PFResult` whose value has shape ``(len(outputs), 2S+1, 2S+1)``:
     ``value[k, p + S, n + S]`` is the amplitude of the displacement harmonic
     ``exp(i (omega0 + w_p) t)`` of output k (component, offset ahead of the load in m) per
     unit amplitude of the moving load harmonic ``exp(i (omega0 + w_n) t)``, w_n = 2 pi n v / L.
+    ``columns`` restricts the load harmonics n (the last axis then follows ``columns``); all
+    requested columns share the free waves and the factorised unit matrix of every node.
     """
     speed = _check_speed(speed)
     settings = settings or QuadratureSettings()
     S = int(S)
     if S < 0:
         raise ValueError(f'S must be >= 0, got {S}')
-    harmonics = np.arange(-S, S + 1)
+    p_out = np.arange(-S, S + 1)
+    harmonics = p_out if columns is None else np.asarray(columns, dtype=int)
+    if np.abs(harmonics).max(initial=0) > S:
+        raise ValueError(f'columns must lie in [-S, S] = [{-S}, {S}]')
 
     def projections(sol):
-        return [harmonic_projection(track, sol, harmonics, comp, d) for comp, d in outputs]
+        return [harmonic_projection(track, sol, p_out, comp, d) for comp, d in outputs]
 
     return _integrate(track, speed, float(omega0), harmonics, S, settings, projections,
                       progress=progress)

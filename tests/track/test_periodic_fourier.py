@@ -20,7 +20,7 @@ def test_static_response_is_real_symmetric_periodic(track):
     res = pf.moving_load_response(track, 0.0, 0.0, S_GRID)
     w, scale = res.value, np.abs(res.value).max()
     assert np.abs(w.imag).max() < max(res.rel_error, 1e-12) * scale   # real within quadrature
-    assert np.abs(w - w[::-1]).max() < 1e-9 * scale        # x0 <-> L - x0
+    assert np.abs(w.real - w.real[::-1]).max() < 1e-9 * scale   # x0 <-> L - x0
     assert abs(w[0] - w[-1]) < 1e-9 * scale                # periodic over one slab
     # the joints matter: stiffness under the wheel varies along the slab by several percent
     assert np.ptp(w.real) / w.real.mean() > 0.05
@@ -248,3 +248,12 @@ def test_rejects_bad_speed_and_harmonics(track):
         pf.harmonic_receptance(track, 1.0, -1)
     with pytest.raises(ValueError, match='component'):
         pf.moving_load_response(track, 1.0, 0.0, [0.0], component='tunnel')
+
+
+def test_shared_unit_matrices_equal_column_by_column_solves(track, H_case):
+    """All harmonics share each node's factorised unit matrix: same as one column at a time."""
+    S, v, res = H_case
+    for n in (-3, 0, 5):
+        col = pf.harmonic_receptance(track, v, S, columns=[n], outputs=(('rail', 0.0),)).value
+        assert np.allclose(col[0][:, 0], res.value[0][:, n + S], rtol=0,
+                           atol=1e-6 * np.abs(res.value[0]).max())

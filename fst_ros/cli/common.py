@@ -1,0 +1,37 @@
+"""Small helpers shared by the command-line tools: output directories, CSV, plots, progress."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+
+def out_dir(path):
+    """Create (if needed) and return the output directory as a Path."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def write_csv(path, header, rows):
+    """Write rows (iterables of numbers/strings) under a header line; returns the path."""
+    path = Path(path)
+    with path.open('w', newline='') as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow([f'{v:.9g}' if isinstance(v, float) else v for v in row])
+    return path
+
+
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (PNG output, no display)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def progress_bar(total, desc, disable=False):
+    """A tqdm progress bar on stderr (disabled when not wanted)."""
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit='case', disable=disable, leave=False)
