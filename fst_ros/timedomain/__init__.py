@@ -1,0 +1,23 @@
+"""Independent finite-element time-domain simulator of the half vehicle on floating-slab track.
+
+It shares no code with the frequency-domain solvers of :mod:`fst_ros.track` and
+:mod:`fst_ros.vehicle` (only their parameter dataclasses) and serves as their proof. Rail and
+slab are cubic Hermite Euler-Bernoulli beam elements on a common mesh (free slab joints by
+duplicated slab nodes), pads and bearings consistent Winkler layers; the moving half vehicle is
+coupled through the Hermite shape functions of the rail element under the wheel and integrated
+with the HHT-alpha method on a constant, once-factorised track matrix.
+
+Conventions: displacements positive downward, contact force positive compressive [N], position
+x [m] with slab joints at x = j L, slab phase s = x mod L in [0, L).
+
+Main entry points: :func:`simulate` (a run), :func:`steady_state_cycle` and :func:`dmf`
+(post-processing), :mod:`fst_ros.timedomain.cli` (command line), :mod:`.exact` (reference
+solutions of the uniform track) and :mod:`.convergence` (refinement studies).
+"""
+from fst_ros.timedomain.analysis import SteadyCycle, dmf, mean_force, steady_state_cycle
+from fst_ros.timedomain.profile import SpeedProfile, kmh
+from fst_ros.timedomain.simulate import (FEResult, FESettings, default_duration, settle_time,
+                                         simulate, static_state)
+
+__all__ = ['FEResult', 'FESettings', 'SpeedProfile', 'SteadyCycle', 'default_duration', 'dmf',
+           'kmh', 'mean_force', 'settle_time', 'simulate', 'static_state', 'steady_state_cycle']

@@ -1,0 +1,57 @@
+"""The fst-timedomain command line: --help, a constant-speed and a braking run."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fst_ros.timedomain import cli
+
+
+def test_help_runs_as_a_module():
+    proc = subprocess.run([sys.executable, '-m', 'fst_ros.timedomain.cli', '--help'],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert 'usage: fst-timedomain' in proc.stdout
+    for option in ('--speed', '--brake', '--zeta', '--out'):
+        assert option in proc.stdout
+
+
+def _read_csv(path):
+    names = path.read_text().splitlines()[0].split(',')
+    data = np.loadtxt(path, delimiter=',', skiprows=1)
+    return {name: data[:, k] for k, name in enumerate(names)}
+
+
+def test_constant_speed_run_writes_csv_png_and_summary(tmp_path, capsys):
+    out = tmp_path / 'run150'
+    code = cli.main(['--speed', '150', '--zeta', '0.5', '--duration', '0.35', '--periods', '1',
+                     '--elements-per-slab', '48', '--out', str(out), '--no-progress'])
+    assert code == 0
+    cols = _read_csv(out / 'run.csv')
+    assert list(cols) == ['t', 'x', 'phase', 'v', 'force', 'rail', 'slab', 'z1', 'z2']
+    assert np.allclose(cols['v'], 150 / 3.6)
+    assert np.allclose(cols['x'], cols['t'] * 150 / 3.6)
+    summary = json.loads((out / 'summary.json').read_text())
+    weight = summary['weight']
+    assert summary['zeta'] == 0.5 and summary['element_length'] == pytest.approx(0.125)
+    assert 0.9 < cols['force'].min() / weight < 1.0 < cols['force'].max() / weight < 1.1
+    assert summary['dmf_max'] > 1.0 > summary['dmf_min']
+    assert (out / 'run.png').stat().st_size > 10_000
+    cycle = _read_csv(out / 'steady_cycle.csv')
+    assert np.all(np.diff(cycle['phase']) > 0) and cycle['phase'][-1] < 6.0
+    assert 'DMF max' in capsys.readouterr().out
+
+
+def test_braking_run(tmp_path):
+    out = tmp_path / 'brake'
+    code = cli.main(['--speed', '80', '--brake', '3.0', '--brake-at', '0.05', '--until-speed',
+                     '75', '--elements-per-slab', '24', '--out', str(out), '--no-progress',
+                     '--no-plot'])
+    assert code == 0
+    cols = _read_csv(out / 'run.csv')
+    assert cols['v'][0] == pytest.approx(80 / 3.6) and cols['v'][-1] == pytest.approx(75 / 3.6)
+    assert not (out / 'run.png').exists()
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['profile']['accel'] == -3.0 and 'dmf_max' not in summary
