@@ -33,6 +33,9 @@ setup(
             'fst-demo = fst_ros.cli.demo:main',
             'fst-bag = fst_ros.ros.bag_cli:main',
             'fst-track-figures = fst_ros.track.figures:main',
+            'fst-precompute = fst_ros.vehicle.precompute:main',
+            'fst-dmf = fst_ros.vehicle.dmf:main',
+            'fst-timedomain = fst_ros.timedomain.cli:main',
         ],
     },
 )
