@@ -31,6 +31,7 @@ setup(
     entry_points={
         'console_scripts': [
             'fst-demo = fst_ros.cli.demo:main',
+            'predictor = fst_ros.ros.predictor:main',
             'fst-bag = fst_ros.ros.bag_cli:main',
             'fst-track-figures = fst_ros.track.figures:main',
             'fst-precompute = fst_ros.vehicle.precompute:main',

@@ -22,7 +22,7 @@ class TrackParams(ParamSet):
     EI1: float = param('N*m^2', 'rail bending stiffness (both rails)', lower=0.0)
     m1: float = param('kg/m', 'rail mass per unit length (both rails)', lower=0.0)
     k1: float = param('N/m^2', 'rail pad stiffness per unit length of track', lower=0.0)
-    c1: float = param('N*s/m^2', 'rail pad viscous damping per unit length (> 0: the '
+    c1: float = param('N*s/m^2', 'rail pad viscous damping per unit length (> 0: the'
                       'Periodic-Fourier integral needs damping)', lower=0.0)
     EI2: float = param('N*m^2', 'slab bending stiffness (0: slab as a pure mass layer)',
                        lower=0.0, lower_open=False)

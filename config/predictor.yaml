@@ -1,0 +1,24 @@
+# Defaults of the fst_ros predictor node (ROS 2 parameters file: --params-file works with it).
+# Physical parameters come from track_file / vehicle_file (config/track_reference.yaml and
+# config/vehicle_reference.yaml by default) and are exposed as track.* and vehicle.* too.
+fst_predictor:
+  ros__parameters:
+    track_file: ""               # track YAML; empty = config/track_reference.yaml
+    vehicle_file: ""             # vehicle YAML; empty = config/vehicle_reference.yaml
+    layout_file: ""              # floating-slab sections YAML; empty = floating slab everywhere
+    joint_chainage_m: 0.0        # [m] chainage of a slab joint (when no layout file)
+    track_frame: track           # frame_id of inputs and outputs (x = chainage, z up)
+    input_mode: separate         # separate (speed + position topics) | odometry (odom topic)
+    input_reliability: best_effort   # QoS of the input subscriptions: best_effort | reliable
+    table_file: ""               # harmonic table .npz; empty = cache (~/.cache/fst_ros/tables)
+    table_max_speed_kmh: 120.0   # [km/h] highest table speed (when the table is built)
+    table_step_kmh: 1.0          # [km/h] table speed step
+    table_harmonics: 0           # [-] harmonics S; 0 = chosen for table_tolerance
+    table_tolerance: 1.0e-4      # [-] contact-force truncation tolerance, fraction of (M1+M2)g
+    table_workers: 0             # [-] processes for building the table; 0 = all CPUs
+    speed_tol_mps: 0.01          # [m/s] re-solve the coupling when the speed moved this much
+    accel_limit_mps2: 0.0        # [m/s^2] flag predictions above this |dv/dt|; 0 = no check
+    stale_timeout_s: 0.5         # [s] an input older than this is stale
+    max_position_jump_m: 5.0     # [m] |dx - v dt| above this is reported as a position jump
+    diagnostics_period_s: 1.0    # [s] period of /diagnostics
+    record_bag: ""               # directory of the MCAP bag to record; empty = no recording

@@ -1,0 +1,269 @@
+"""The fst_ros predictor node: ``ros2 run fst_ros predictor`` (also the ``predictor`` script).
+
+Subscribes to the train's speed and position (or one odometry topic), predicts the wheel-rail
+contact force and the rail displacement under the wheel with the online solver over a
+precomputed harmonic table, publishes them, reports /diagnostics and optionally records its
+inputs and outputs to a rosbag2 MCAP bag. Topics, frames, QoS and parameters: msg_docs/.
+The callbacks only convert messages and call :class:`fst_ros.ros.engine.PredictorEngine`.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+
+from fst_ros.paramset import ParameterError
+from fst_ros.ros import messages as m
+from fst_ros.ros.engine import EngineConfig, PredictorEngine, TrackLayout
+from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, node_parameters,
+                                    physical_parameters)
+from fst_ros.track.params import TrackParams
+from fst_ros.vehicle.online import SolverConfig
+from fst_ros.vehicle.params import VehicleParams
+from fst_ros.vehicle.precompute import get_or_build
+from fst_ros.vehicle.table import HarmonicTable, speed_grid
+
+#: (topic, message type, direction) of everything the node uses; names are relative
+#: (namespace- and remap-friendly) except /diagnostics.
+TOPICS = {
+    'speed': ('speed', m.SPEED_TYPE, 'in'),
+    'position': ('position', m.POSITION_TYPE, 'in'),
+    'odometry': ('odom', m.ODOMETRY_TYPE, 'in'),
+    'force': ('contact_force', m.FORCE_TYPE, 'out'),
+    'displacement': ('rail_displacement', m.DISPLACEMENT_TYPE, 'out'),
+    'diagnostics': ('/diagnostics', m.DIAGNOSTICS_TYPE, 'out'),
+}
+OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                        reliability=ReliabilityPolicy.RELIABLE)
+
+
+def input_qos(reliability):
+    """QoS of the input subscriptions: keep-last 10, best effort (default) or reliable."""
+    rel = ReliabilityPolicy.BEST_EFFORT if reliability == 'best_effort' else \
+        ReliabilityPolicy.RELIABLE
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=rel)
+
+
+def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
+    text = f'{desc} [{unit}]' if unit and unit != '-' else desc
+    if choices:
+        text += f' (one of: {", ".join(choices)})'
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if lower is not None and isinstance(lower, int) and isinstance(upper, int):
+        d.integer_range = [IntegerRange(from_value=lower, to_value=upper, step=1)]
+    elif lower is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(lower),
+                                                     to_value=float(upper), step=0.0)]
+    return d
+
+
+class PredictorNode(Node):
+    """rclpy node around :class:`PredictorEngine` (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.p = self._declare_parameters()
+        track, vehicle = self._physical_parameters()
+        self.table, self.table_path = self._load_table(track, vehicle)
+        layout = (TrackLayout.from_yaml(self.p['layout_file']) if self.p['layout_file']
+                  else TrackLayout.everywhere(self.p['joint_chainage_m']))
+        accel = self.p['accel_limit_mps2'] or math.inf
+        self.engine = PredictorEngine(self.table, EngineConfig(
+            track_frame=self.p['track_frame'], stale_timeout_s=self.p['stale_timeout_s'],
+            max_position_jump_m=self.p['max_position_jump_m'], layout=layout,
+            solver=SolverConfig(speed_tol=self.p['speed_tol_mps'], accel_limit=accel)),
+            table_path=self.table_path)
+        self.frame = self.p['track_frame']
+        self.pub_force = self.create_publisher(m.WrenchStamped, TOPICS['force'][0], OUTPUT_QOS)
+        self.pub_disp = self.create_publisher(m.PointStamped, TOPICS['displacement'][0],
+                                              OUTPUT_QOS)
+        self.pub_diag = self.create_publisher(m.DiagnosticArray, TOPICS['diagnostics'][0],
+                                              OUTPUT_QOS)
+        qos = input_qos(self.p['input_reliability'])
+        self.bag = None
+        if self.p['record_bag']:
+            self._open_bag(qos)
+        if self.p['input_mode'] == 'odometry':
+            self.create_subscription(m.Odometry, TOPICS['odometry'][0], self._on_odometry, qos,
+                                     raw=True)
+        else:
+            self.create_subscription(m.TwistStamped, TOPICS['speed'][0], self._on_speed, qos,
+                                     raw=True)
+            self.create_subscription(m.PointStamped, TOPICS['position'][0], self._on_position,
+                                     qos, raw=True)
+        self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics)
+        if self.bag is not None:
+            self.create_timer(1.0, self.bag.flush)
+        self.get_logger().info(f'ready: {self.table.describe()} (table {self.table_path}); '
+                               f'inputs {self.p["input_mode"]}, frame {self.frame!r}')
+
+    # -- set-up ---------------------------------------------------------------------------
+    def _declare_parameters(self):
+        values = {}
+        for row in node_parameters():
+            self.declare_parameter(row.name, row.default,
+                                   _descriptor(row.description, row.unit, row.lower,
+                                               row.upper, row.choices))
+            values[row.name] = self.get_parameter(row.name).value
+            if row.choices and values[row.name] not in row.choices:
+                raise ParameterError(f'parameter {row.name} must be one of {row.choices}, got '
+                                     f'{values[row.name]!r}')
+        return values
+
+    def _physical_parameters(self):
+        track = (TrackParams.from_yaml(self.p['track_file']) if self.p['track_file']
+                 else TrackParams.reference())
+        vehicle = (VehicleParams.from_yaml(self.p['vehicle_file']) if self.p['vehicle_file']
+                   else VehicleParams.reference())
+        values = {}
+        for name, value, unit, doc in physical_parameters(track, vehicle):
+            self.declare_parameter(name, value, _descriptor(doc, unit))
+            values[name] = self.get_parameter(name).value
+        return apply_overrides(track, vehicle, values)
+
+    def _load_table(self, track, vehicle):
+        log = self.get_logger()
+        if self.p['table_file']:
+            try:
+                table = HarmonicTable.load(self.p['table_file'], track=track, vehicle=vehicle)
+                return table, self.p['table_file']
+            except Exception as exc:  # noqa: BLE001 - reported, then rebuilt or fatal
+                log.warning(f'{exc}')
+        speeds = speed_grid(self.p['table_max_speed_kmh'] / 3.6, self.p['table_step_kmh'] / 3.6)
+        S = self.p['table_harmonics'] or 'auto'
+        state = {'t': 0.0}
+
+        def progress(done, total):
+            if time.monotonic() - state['t'] > 2.0 or done == total:
+                state['t'] = time.monotonic()
+                log.info(f'building the harmonic table: {done}/{total} speeds')
+
+        table, path = get_or_build(track, vehicle, speeds, S=S,
+                                   tol=self.p['table_tolerance'],
+                                   path=self.p['table_file'] or None,
+                                   workers=self.p['table_workers'] or None,
+                                   progress=progress, log=log.info)
+        return table, str(path)
+
+    def _open_bag(self, input_qos_profile):
+        from fst_ros.ros.bagio import BagWriter
+        self.bag = BagWriter(self.p['record_bag'])
+        modes = ('odometry',) if self.p['input_mode'] == 'odometry' else ('speed', 'position')
+        for key in modes:
+            self.bag.add_topic(self.resolve_topic_name(TOPICS[key][0]), TOPICS[key][1],
+                               input_qos_profile)
+        for key in ('force', 'displacement', 'diagnostics'):
+            self.bag.add_topic(self.resolve_topic_name(TOPICS[key][0]), TOPICS[key][1],
+                               OUTPUT_QOS)
+        self.get_logger().info(f'recording to {self.p["record_bag"]}')
+
+    # -- callbacks: convert, call the engine, publish -------------------------------------
+    def _now(self):
+        return self.get_clock().now().nanoseconds
+
+    def _record(self, key, data, log_time, publish_time=None):
+        if self.bag is None or log_time == 0:     # sim time before the first /clock: drop
+            return
+        self.bag.write(self.resolve_topic_name(TOPICS[key][0]), data, log_time,
+                       publish_time if publish_time else log_time)
+
+    def _on_speed(self, raw, info):
+        recv = self._now()
+        self._record('speed', raw, recv, info.get('source_timestamp'))
+        self.engine.on_speed(*m.speed_of(deserialize_message(raw, m.TwistStamped)), recv)
+
+    def _on_position(self, raw, info):
+        recv = self._now()
+        self._record('position', raw, recv, info.get('source_timestamp'))
+        t0 = time.perf_counter()
+        out = self.engine.on_position(*m.position_of(deserialize_message(raw, m.PointStamped)),
+                                      recv)
+        self._publish(out, t0)
+
+    def _on_odometry(self, raw, info):
+        recv = self._now()
+        self._record('odometry', raw, recv, info.get('source_timestamp'))
+        t0 = time.perf_counter()
+        out = self.engine.on_odometry(*m.odometry_of(deserialize_message(raw, m.Odometry)),
+                                      recv)
+        self._publish(out, t0)
+
+    def _publish(self, out, t0):
+        if out is None:
+            return
+        force = m.force_message(out, self.frame)
+        disp = m.displacement_message(out, self.frame)
+        self.pub_force.publish(force)
+        self.pub_disp.publish(disp)
+        self.engine.record_latency(time.perf_counter() - t0)
+        if self.bag is not None:
+            now = self._now()
+            self._record('force', serialize_message(force), now)
+            self._record('displacement', serialize_message(disp), now)
+
+    def _publish_diagnostics(self):
+        now = self._now()
+        msg = m.diagnostics_message(self.engine.diagnostics(now), now,
+                                    f'{NODE_NAME} {self.table.digest()[:12]}')
+        self.pub_diag.publish(msg)
+        if self.bag is not None:
+            self._record('diagnostics', serialize_message(msg), now)
+
+    def close(self):
+        """Finish the bag (summary + metadata.yaml); safe to call twice."""
+        if self.bag is not None and not self.bag.closed:
+            self.bag.close()
+            self.get_logger().info(f'bag closed: {self.p["record_bag"]} '
+                                   f'({self.bag.message_count} messages)')
+
+    def destroy_node(self):
+        """Close the bag, then destroy the node."""
+        self.close()
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Entry point: run the node until SIGINT/SIGTERM; returns the exit code."""
+    if args is None:
+        args = sys.argv
+    if any(a in ('-h', '--help') for a in args[1:]):
+        _print_help()
+        return 0
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PredictorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as exc:
+        print(f'predictor: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _print_help():
+    print('usage: ros2 run fst_ros predictor [--ros-args -p name:=value ...'
+          ' --params-file FILE -r topic:=new_topic]\n')
+    print(__doc__.strip().split('\n\n')[0])
+    print('\nparameters (see msg_docs/parameters.md):')
+    for row in node_parameters():
+        unit = f' [{row.unit}]' if row.unit and row.unit != '-' else ''
+        print(f'  {row.name} (default {row.default!r}){unit}: {row.description}')
+    print('  track.* / vehicle.*: physical parameters (config/*_reference.yaml)')
+    print('\ntopics: ' + ', '.join(f'{t} ({ty}, {d})' for t, ty, d in TOPICS.values()))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,47 @@
+"""msg_docs/ matches what the node declares: topics, types, parameters and defaults."""
+import re
+from pathlib import Path
+
+from fst_ros.ros.parameters import node_parameters, physical_parameters
+from fst_ros.ros.predictor import TOPICS
+from fst_ros.track.params import TrackParams
+from fst_ros.vehicle.params import VehicleParams
+
+DOCS = Path(__file__).resolve().parents[2] / 'msg_docs'
+
+
+def _index_rows():
+    text = (DOCS / 'README.md').read_text()
+    return re.findall(r'^\| `([^`]+)` \| `([^`]+)` \| (\w+)[^|]*\| \[([^\]]+)\]', text, re.M)
+
+
+def test_every_topic_has_a_page_with_its_type():
+    rows = _index_rows()
+    documented = {(topic, typ, direction) for topic, typ, direction, _ in rows}
+    declared = {(name, typ, direction) for name, typ, direction in TOPICS.values()}
+    assert documented == declared
+    for topic, typ, _, page in rows:
+        text = (DOCS / page).read_text()
+        assert re.search(rf'\*\*Topic:\*\* `{re.escape(topic)}`', text), page
+        assert re.search(rf'\*\*Type:\*\* `{re.escape(typ)}`', text), page
+        for key in ('QoS', 'Rate', 'Frame'):
+            assert f'**{key}:**' in text, (page, key)
+
+
+def _param_rows():
+    text = (DOCS / 'parameters.md').read_text()
+    return {name: (default, unit) for name, default, unit in
+            re.findall(r'^\| `([^`]+)` \| `([^`]*)` \| ([^|]+) \|', text, re.M)}
+
+
+def test_parameter_page_lists_every_parameter_with_default_and_unit():
+    rows = _param_rows()
+    expected = {}
+    for r in node_parameters():
+        default = '""' if r.default == '' else (f'{r.default:g}' if isinstance(r.default, float)
+                                                else str(r.default))
+        expected[r.name] = (default, r.unit or '-')
+    for name, value, unit, _ in physical_parameters(TrackParams.reference(),
+                                                    VehicleParams.reference()):
+        expected[name] = (f'{value:g}' if isinstance(value, float) else str(value), unit or '-')
+    assert {k: (d, u.strip()) for k, (d, u) in rows.items()} == expected
