@@ -37,6 +37,7 @@ setup(
             'fst-precompute = fst_ros.vehicle.precompute:main',
             'fst-dmf = fst_ros.vehicle.dmf:main',
             'fst-timedomain = fst_ros.timedomain.cli:main',
+            'fst-make-bags = fst_ros.ros.trainrun:main',
         ],
     },
 )

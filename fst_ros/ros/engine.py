@@ -196,6 +196,10 @@ class PredictorEngine:
         self.totals[key] += 1
         self.window[key] += 1
 
+    def reject(self, kind):
+        """Count an undecodable message on input ``kind`` ('speed' or 'position')."""
+        (self.speed_in if kind == 'speed' else self.position_in).invalid += 1
+
     def on_speed(self, stamp, frame, value, recv):
         """A speed sample (m/s along increasing chainage). Returns None (no output)."""
         mon = self.speed_in

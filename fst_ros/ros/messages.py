@@ -11,6 +11,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 
+from fst_ros.ros import cdr
+
 NS = 1_000_000_000
 
 SPEED_TYPE = 'geometry_msgs/msg/TwistStamped'
@@ -24,53 +26,36 @@ MSG_CLASSES = {SPEED_TYPE: TwistStamped, POSITION_TYPE: PointStamped, ODOMETRY_T
                FORCE_TYPE: WrenchStamped, DIAGNOSTICS_TYPE: DiagnosticArray}
 
 
-def stamp_ns(header):
-    """Header stamp as integer nanoseconds."""
-    return int(header.stamp.sec) * NS + int(header.stamp.nanosec)
-
-
 def set_stamp(header, ns):
     """Write integer nanoseconds into a header stamp (sec, nanosec)."""
     header.stamp.sec, header.stamp.nanosec = divmod(int(ns), NS)
 
 
-def speed_of(msg):
-    """(stamp ns, frame_id, speed m/s along increasing chainage) of a TwistStamped."""
-    return stamp_ns(msg.header), msg.header.frame_id, float(msg.twist.linear.x)
+def read_speed(raw):
+    """(stamp ns, frame_id, speed m/s along increasing chainage) of a serialized TwistStamped."""
+    return cdr.read_twist_stamped(raw)
 
 
-def position_of(msg):
-    """(stamp ns, frame_id, chainage m) of a PointStamped."""
-    return stamp_ns(msg.header), msg.header.frame_id, float(msg.point.x)
+def read_position(raw):
+    """(stamp ns, frame_id, chainage m) of a serialized PointStamped."""
+    return cdr.read_point_stamped(raw)
 
 
-def odometry_of(msg):
-    """(stamp ns, frame_id, chainage m, speed m/s) of an Odometry message."""
-    return (stamp_ns(msg.header), msg.header.frame_id, float(msg.pose.pose.position.x),
-            float(msg.twist.twist.linear.x))
+def read_odometry(raw):
+    """(stamp ns, frame_id, chainage m, speed m/s) of a serialized Odometry."""
+    return cdr.read_odometry(raw)
 
 
-def force_message(out, frame_id):
-    """WrenchStamped of a prediction: force.z = -F (the wheel pushes the rail down), N."""
-    msg = WrenchStamped()
-    set_stamp(msg.header, out.stamp)
-    msg.header.frame_id = frame_id
-    msg.wrench.force.z = -float(out.force)
-    return msg
+def output_payloads(out, frame_id):
+    """Serialized (WrenchStamped, PointStamped) of a prediction, the bytes that are published.
 
-
-def displacement_message(out, frame_id):
-    """PointStamped of a prediction: x = chainage (m), z = vertical rail displacement (m, up +).
-
-    z is NaN outside floating-slab sections (no rail model there).
+    WrenchStamped: force.z = -F (the wheel pushes the rail down), N. PointStamped: x =
+    chainage (m), z = vertical rail displacement (m, up positive, so negative under the
+    wheel; NaN outside floating-slab sections). Both stamped with the input sample's stamp.
     """
-    msg = PointStamped()
-    set_stamp(msg.header, out.stamp)
-    msg.header.frame_id = frame_id
-    msg.point.x = float(out.chainage)
-    msg.point.z = -float(out.rail_displacement) if math.isfinite(out.rail_displacement) \
-        else math.nan
-    return msg
+    z = -float(out.rail_displacement) if math.isfinite(out.rail_displacement) else math.nan
+    return (cdr.wrench_stamped(out.stamp, frame_id, (0.0, 0.0, -float(out.force))),
+            cdr.point_stamped(out.stamp, frame_id, (float(out.chainage), 0.0, z)))
 
 
 def diagnostics_message(statuses, now_ns, hardware_id):

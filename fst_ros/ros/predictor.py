@@ -17,10 +17,11 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 
 from fst_ros.paramset import ParameterError
 from fst_ros.ros import messages as m
+from fst_ros.ros.cdr import CdrError
 from fst_ros.ros.engine import EngineConfig, PredictorEngine, TrackLayout
 from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, node_parameters,
                                     physical_parameters)
@@ -44,11 +45,17 @@ OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                         reliability=ReliabilityPolicy.RELIABLE)
 
 
+INPUT_DEPTH = 100
+
+
 def input_qos(reliability):
-    """QoS of the input subscriptions: keep-last 10, best effort (default) or reliable."""
+    """QoS of the input subscriptions: keep-last 100, best effort (default) or reliable.
+
+    The deep queue absorbs bursts (e.g. a garbage-collection pause) without dropping samples.
+    """
     rel = ReliabilityPolicy.BEST_EFFORT if reliability == 'best_effort' else \
         ReliabilityPolicy.RELIABLE
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=rel)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_DEPTH, reliability=rel)
 
 
 def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
@@ -177,36 +184,44 @@ class PredictorNode(Node):
     def _on_speed(self, raw, info):
         recv = self._now()
         self._record('speed', raw, recv, info.get('source_timestamp'))
-        self.engine.on_speed(*m.speed_of(deserialize_message(raw, m.TwistStamped)), recv)
+        try:
+            self.engine.on_speed(*m.read_speed(raw), recv)
+        except CdrError:
+            self.engine.reject('speed')
 
     def _on_position(self, raw, info):
         recv = self._now()
         self._record('position', raw, recv, info.get('source_timestamp'))
         t0 = time.perf_counter()
-        out = self.engine.on_position(*m.position_of(deserialize_message(raw, m.PointStamped)),
-                                      recv)
+        try:
+            out = self.engine.on_position(*m.read_position(raw), recv)
+        except CdrError:
+            self.engine.reject('position')
+            return
         self._publish(out, t0)
 
     def _on_odometry(self, raw, info):
         recv = self._now()
         self._record('odometry', raw, recv, info.get('source_timestamp'))
         t0 = time.perf_counter()
-        out = self.engine.on_odometry(*m.odometry_of(deserialize_message(raw, m.Odometry)),
-                                      recv)
+        try:
+            out = self.engine.on_odometry(*m.read_odometry(raw), recv)
+        except CdrError:
+            self.engine.reject('position')
+            return
         self._publish(out, t0)
 
     def _publish(self, out, t0):
         if out is None:
             return
-        force = m.force_message(out, self.frame)
-        disp = m.displacement_message(out, self.frame)
+        force, disp = m.output_payloads(out, self.frame)
         self.pub_force.publish(force)
         self.pub_disp.publish(disp)
         self.engine.record_latency(time.perf_counter() - t0)
         if self.bag is not None:
             now = self._now()
-            self._record('force', serialize_message(force), now)
-            self._record('displacement', serialize_message(disp), now)
+            self._record('force', force, now)
+            self._record('displacement', disp, now)
 
     def _publish_diagnostics(self):
         now = self._now()

@@ -1,0 +1,110 @@
+"""Direct CDR (XCDR1) reading and writing of the few message layouts the node uses.
+
+The predictor's hot path needs a handful of numbers from each input message and produces two
+small outputs. Building Python message objects (``deserialize_message``) costs ~50 us per
+message; reading the fields straight out of the serialized bytes costs ~2 us. Layouts follow
+the OMG CDR rules used by rmw (4-byte encapsulation header, then primitives aligned to their
+size relative to the start of the payload; strings as uint32 length including the NUL).
+Both byte orders are read; output is little endian (``00 01 00 00``) with zero padding, so
+the same values always give the same bytes. Equivalence with rclpy's (de)serialisation is
+tested for every layout.
+"""
+from __future__ import annotations
+
+import struct
+
+_LE = b'\x00\x01'
+_BE = b'\x00\x00'
+HEADER_LE = b'\x00\x01\x00\x00'
+
+
+class CdrError(ValueError):
+    """The bytes are not a CDR message of the expected layout."""
+
+
+def _endian(buf):
+    if len(buf) < 4:
+        raise CdrError('shorter than the encapsulation header')
+    kind = bytes(buf[:2])
+    if kind == _LE:
+        return '<'
+    if kind == _BE:
+        return '>'
+    raise CdrError(f'unsupported CDR encapsulation {kind.hex()}')
+
+
+def _align(offset, n):
+    """Offset (into the buffer, payload starts at 4) aligned to n bytes."""
+    return 4 + (((offset - 4) + n - 1) // n) * n
+
+
+def _read_header(buf, e):
+    """(stamp ns, frame_id, offset after the header) of a std_msgs/Header at the start."""
+    try:
+        sec, nsec, n = struct.unpack_from(e + 'iII', buf, 4)
+        end = 16 + n
+        if n == 0 or end > len(buf):
+            raise CdrError('bad frame_id length')
+        frame = bytes(buf[16:end - 1]).decode('utf-8')
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise CdrError(f'bad header: {exc}') from None
+    return sec * 1_000_000_000 + nsec, frame, end
+
+
+def _doubles(buf, e, offset, count):
+    off = _align(offset, 8)
+    try:
+        return struct.unpack_from(f'{e}{count}d', buf, off), off + 8 * count
+    except struct.error as exc:
+        raise CdrError(f'truncated message: {exc}') from None
+
+
+def read_twist_stamped(buf):
+    """(stamp ns, frame_id, twist.linear.x) from a serialized geometry_msgs/TwistStamped."""
+    e = _endian(buf)
+    stamp, frame, off = _read_header(buf, e)
+    twist, _ = _doubles(buf, e, off, 6)           # the whole message must be there
+    return stamp, frame, twist[0]
+
+
+def read_point_stamped(buf):
+    """(stamp ns, frame_id, point.x) from a serialized geometry_msgs/PointStamped."""
+    e = _endian(buf)
+    stamp, frame, off = _read_header(buf, e)
+    point, _ = _doubles(buf, e, off, 3)
+    return stamp, frame, point[0]
+
+
+def read_odometry(buf):
+    """(stamp ns, frame_id, pose.position.x, twist.linear.x) from a nav_msgs/Odometry."""
+    e = _endian(buf)
+    stamp, frame, off = _read_header(buf, e)
+    try:
+        off = _align(off, 4)
+        (n,) = struct.unpack_from(e + 'I', buf, off)     # child_frame_id
+    except struct.error as exc:
+        raise CdrError(f'truncated message: {exc}') from None
+    off += 4 + n
+    # pose: position (3), orientation (4), covariance (36); twist: linear, angular (6), cov (36)
+    values, _ = _doubles(buf, e, off, 7 + 36 + 6 + 36)
+    return stamp, frame, values[0], values[43]
+
+
+def _header_bytes(stamp_ns, frame_id):
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    name = frame_id.encode('utf-8') + b'\x00'
+    return HEADER_LE + struct.pack('<iII', sec, nsec, len(name)) + name
+
+
+def _pad_to(buf, n):
+    return buf + b'\x00' * ((-(len(buf) - 4)) % n)
+
+
+def wrench_stamped(stamp_ns, frame_id, force, torque=(0.0, 0.0, 0.0)):
+    """Serialized geometry_msgs/WrenchStamped (bytes) with force and torque (N, N m)."""
+    return _pad_to(_header_bytes(stamp_ns, frame_id), 8) + struct.pack('<6d', *force, *torque)
+
+
+def point_stamped(stamp_ns, frame_id, point):
+    """Serialized geometry_msgs/PointStamped (bytes) with point (x, y, z) in m."""
+    return _pad_to(_header_bytes(stamp_ns, frame_id), 8) + struct.pack('<3d', *point)

@@ -1,0 +1,70 @@
+"""The direct CDR readers/writers agree with rclpy's (de)serialisation, byte order and all."""
+import random
+import struct
+
+import pytest
+from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+
+from fst_ros.ros import cdr
+
+
+def _stamp(msg, rng):
+    msg.header.stamp.sec = rng.randint(-10, 2 ** 31 - 1)
+    msg.header.stamp.nanosec = rng.randint(0, 999_999_999)
+    msg.header.frame_id = ''.join(rng.choice('abcxyz_/') for _ in range(rng.randint(0, 17)))
+    return msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec, msg.header.frame_id
+
+
+def test_readers_match_rclpy_for_every_frame_length():
+    rng = random.Random(7)
+    for _ in range(500):
+        t = TwistStamped()
+        stamp, frame = _stamp(t, rng)
+        t.twist.linear.x, t.twist.linear.y = rng.uniform(-99, 99), rng.uniform(-1, 1)
+        assert cdr.read_twist_stamped(serialize_message(t)) == (stamp, frame, t.twist.linear.x)
+        p = PointStamped()
+        stamp, frame = _stamp(p, rng)
+        p.point.x = rng.uniform(-1e5, 1e5)
+        assert cdr.read_point_stamped(serialize_message(p)) == (stamp, frame, p.point.x)
+        o = Odometry()
+        stamp, frame = _stamp(o, rng)
+        o.child_frame_id = 'b' * rng.randint(0, 11)
+        o.pose.pose.position.x = rng.uniform(-1e4, 1e4)
+        o.pose.covariance[35] = 7.0
+        o.twist.twist.linear.x = rng.uniform(-90, 90)
+        o.twist.twist.angular.z = 3.0
+        assert cdr.read_odometry(serialize_message(o)) == (stamp, frame,
+                                                           o.pose.pose.position.x,
+                                                           o.twist.twist.linear.x)
+
+
+def test_writers_decode_with_rclpy_and_are_deterministic():
+    rng = random.Random(3)
+    for _ in range(300):
+        frame = 'f' * rng.randint(0, 15)
+        stamp = rng.randint(0, (2 ** 31 - 1) * 10 ** 9)
+        force = (0.0, 0.0, -rng.uniform(0, 2e5))
+        w = cdr.wrench_stamped(stamp, frame, force)
+        msg = deserialize_message(w, WrenchStamped)
+        assert msg.header.frame_id == frame
+        assert msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec == stamp
+        assert (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z) == force
+        assert len(serialize_message(msg)) == len(w)
+        point = (rng.uniform(0, 1e4), 0.0, -rng.uniform(0, 1e-2))
+        p = cdr.point_stamped(stamp, frame, point)
+        back = deserialize_message(p, PointStamped)
+        assert (back.point.x, back.point.y, back.point.z) == point
+        assert p == cdr.point_stamped(stamp, frame, point)         # same values, same bytes
+
+
+def test_big_endian_and_malformed_input():
+    frame = b'track\x00'
+    be = (b'\x00\x00\x00\x00' + struct.pack('>iII', 12, 5, len(frame)) + frame +
+          b'\x00' * 6 + struct.pack('>3d', 4.5, 0.0, 0.0))
+    assert cdr.read_point_stamped(be) == (12 * 10 ** 9 + 5, 'track', 4.5)
+    good = serialize_message(PointStamped())
+    for bad in (b'', b'\x00\x01', b'\x07\x07\x00\x00' + good[4:], good[:12], good[:-3]):
+        with pytest.raises(cdr.CdrError):
+            cdr.read_point_stamped(bad)
