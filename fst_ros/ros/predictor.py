@@ -49,13 +49,16 @@ INPUT_DEPTH = 100
 
 
 def input_qos(reliability):
-    """QoS of the input subscriptions: keep-last 100, best effort (default) or reliable.
+    """QoS of the input subscriptions: best effort keep-last 100 (default) or reliable keep-all.
 
-    The deep queue absorbs bursts (e.g. a garbage-collection pause) without dropping samples.
+    The deep best-effort queue absorbs bursts (e.g. a garbage-collection pause); the reliable
+    option keeps every sample (DDS flow control holds a reliable publisher back instead).
     """
-    rel = ReliabilityPolicy.BEST_EFFORT if reliability == 'best_effort' else \
-        ReliabilityPolicy.RELIABLE
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_DEPTH, reliability=rel)
+    if reliability == 'best_effort':
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_DEPTH,
+                          reliability=ReliabilityPolicy.BEST_EFFORT)
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=INPUT_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE)
 
 
 def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):

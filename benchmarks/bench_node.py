@@ -1,0 +1,189 @@
+"""Benchmark of the predictor node over DDS (issue 5).
+
+Starts the installed `predictor` executable in its own ROS domain, then from this process
+publishes speed + position pairs and receives contact_force:
+  * end-to-end latency input -> output (median, p99) at 100 Hz inputs;
+  * the sustained input rate with no lost output: rates are stepped up, each for 2 s, with
+    reliable input QoS (processing capacity) and the default best-effort input QoS.
+Ratios are printed side by side against the 2 ms p99 and 2 kHz targets.
+"""
+import argparse
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _domain():
+    for d in range(90, 101):
+        s = socket.socket()
+        try:
+            s.bind(('127.0.0.1', 32768 + d))
+            return d, s
+        except OSError:
+            s.close()
+    raise RuntimeError('no free domain id')
+
+
+def _table(path):
+    from fst_ros.track.params import TrackParams
+    from fst_ros.vehicle.params import VehicleParams
+    from fst_ros.vehicle.table import build_table, speed_grid
+    if not path.exists():
+        build_table(TrackParams.reference(), VehicleParams.reference(),
+                    speed_grid(120 / 3.6, 1 / 3.6), S='auto').save(path)
+    return path
+
+
+def _start(domain, table, reliability):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    exe = Path(sys.executable).with_name('predictor')
+    return subprocess.Popen([str(exe), '--ros-args', '-p', f'table_file:={table}', '-p',
+                             f'input_reliability:={reliability}', '--log-level', 'warn'],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+class Client:
+    """Publisher of inputs and subscriber of outputs, spun in a background thread."""
+
+    def __init__(self, domain):
+        import threading
+
+        import rclpy
+        from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        self.rclpy, self.PointStamped, self.TwistStamped = rclpy, PointStamped, TwistStamped
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node('bench_client', context=self.ctx)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        self.ps = self.node.create_publisher(TwistStamped, 'speed', qos)
+        self.pp = self.node.create_publisher(PointStamped, 'position', qos)
+        self.recv = {}
+        self.node_outputs = 0
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.node.create_subscription(WrenchStamped, 'contact_force', self._on_force, qos)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, qos)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.th = threading.Thread(target=self.ex.spin, daemon=True)
+        self.th.start()
+        while not (self.ps.get_subscription_count() and
+                   self.node.count_publishers('contact_force')):
+            time.sleep(0.05)
+        time.sleep(0.5)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            for kv in st.values:
+                if kv.key == 'outputs':
+                    self.node_outputs = int(kv.value)
+
+    def _on_force(self, msg):
+        self.recv[msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec] = \
+            time.perf_counter()
+
+    def run(self, rate, duration, stamp0):
+        """Publish pairs at `rate` Hz for `duration` s; returns {stamp: send time}."""
+        sent = {}
+        n = int(rate * duration)
+        s, p = self.TwistStamped(), self.PointStamped()
+        s.header.frame_id = p.header.frame_id = 'track'
+        t_start = time.perf_counter()
+        for k in range(n):
+            wait = t_start + k / rate - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)          # never busy-wait: the receiving thread needs the GIL
+            stamp = stamp0 + k * int(1e9 / rate)
+            s.header.stamp.sec, s.header.stamp.nanosec = divmod(stamp, 10 ** 9)
+            p.header.stamp = s.header.stamp
+            s.twist.linear.x = 15.0
+            p.point.x = 15.0 * k / rate
+            self.ps.publish(s)
+            sent[stamp] = time.perf_counter()
+            self.pp.publish(p)
+        time.sleep(2.2)             # the node reports its output count every second
+        return sent
+
+    def close(self):
+        self.ex.shutdown()
+        self.th.join()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.ctx)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--rates', type=float, nargs='+',
+                        default=[500, 1000, 2000, 3000, 4000, 6000])
+    opts = parser.parse_args()
+    table = _table(Path(tempfile.gettempdir()) / 'fst_bench_node_table.npz')
+    domain, sock = _domain()
+    results = {}
+    for reliability in ('reliable', 'best_effort'):
+        proc = _start(domain, table, reliability)
+        client = Client(domain)
+        try:
+            stamp0 = 10 ** 18
+            sent = client.run(100.0, 5.0, stamp0)
+            lat = np.array([client.recv[s] - t for s, t in sent.items() if s in client.recv])
+            lost = len(sent) - lat.size
+            sustained = 0.0
+            per_rate = []
+            for i, rate in enumerate(opts.rates):
+                client.recv.clear()
+                before = client.node_outputs
+                sent = client.run(rate, 2.0, stamp0 + (i + 1) * 10 ** 12)
+                got = sum(1 for s in sent if s in client.recv)
+                done = client.node_outputs - before
+                per_rate.append((rate, len(sent), got, done))
+                if done == len(sent):
+                    sustained = rate
+                elif done < 0.9 * len(sent):
+                    break
+            results[reliability] = (lat, lost, sustained, per_rate)
+        finally:
+            client.close()
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    echo = subprocess.Popen([sys.executable, str(Path(__file__).with_name('echo_node.py'))],
+                            env=env)
+    client = Client(domain)
+    try:
+        sent = client.run(100.0, 5.0, 10 ** 18)
+        floor = np.array([client.recv[s] - t for s, t in sent.items() if s in client.recv])
+    finally:
+        client.close()
+        echo.send_signal(signal.SIGINT)
+        echo.wait(timeout=30)
+    sock.close()
+    print(f'latency floor, a bare rclpy echo node in the same set-up: median '
+          f'{np.median(floor) * 1e3:6.3f} ms, p99 {np.percentile(floor, 99) * 1e3:6.3f} ms')
+    print('end-to-end latency input -> contact_force at 100 Hz (5 s):')
+    for rel, (lat, lost, sustained, per_rate) in results.items():
+        print(f'  inputs {rel:11s}: median {np.median(lat) * 1e3:6.3f} ms, p99 '
+              f'{np.percentile(lat, 99) * 1e3:6.3f} ms (target p99 < 2 ms: '
+              f'{np.percentile(lat, 99) * 1e3 / 2.0:.2f} of it; '
+              f'{np.percentile(lat, 99) / np.percentile(floor, 99):.2f} x the echo floor), '
+              f'lost {lost}')
+    print('sustained input rate with no lost output (pairs/s, 2 s per step):')
+    for rel, (lat, lost, sustained, per_rate) in results.items():
+        steps = ', '.join(f'{r:g} Hz: node {d}/{n}, client got {g}' for r, n, g, d in per_rate)
+        print(f'  inputs {rel:11s}: {sustained:g} Hz (target >= 2000 Hz: {sustained / 2000:.2f}x)'
+              f'  [{steps}]')
+    print('  (node = outputs the node produced, from its /diagnostics; the client shares the 2 '
+          'cores and the GIL with its own publishing, so it may miss some)')
+
+
+if __name__ == '__main__':
+    main()
