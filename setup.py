@@ -20,7 +20,10 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'), _files('config/*.yaml')),
         (os.path.join('share', package_name, 'msg_docs'), _files('msg_docs/*.md')),
-    ],
+        (os.path.join('share', package_name, 'bags'), _files('bags/README.md')),
+        (os.path.join('share', package_name, 'bags', 'layouts'), _files('bags/layouts/*.yaml')),
+    ] + [(os.path.join('share', package_name, 'bags', os.path.basename(d)), _files(d + '/*'))
+         for d in _files('bags/*') if os.path.isdir(d) and d != 'bags/layouts'],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='fst_ros maintainers',
@@ -38,6 +41,7 @@ setup(
             'fst-dmf = fst_ros.vehicle.dmf:main',
             'fst-timedomain = fst_ros.timedomain.cli:main',
             'fst-make-bags = fst_ros.ros.trainrun:main',
+            'fst-replay = fst_ros.ros.replay:main',
         ],
     },
 )

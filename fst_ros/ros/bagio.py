@@ -517,6 +517,10 @@ def _check_time(value, what):
 
 # -- writer -----------------------------------------------------------------------------------
 
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, length, channel, sequence, log, publish
+_OP_MESSAGE = 0x05
+
+
 def _record_bytes(record):
     """Return the serialised bytes of one mcap record object."""
     builder = RecordBuilder()
@@ -596,7 +600,6 @@ class BagWriter:
         self._chunk_index = {}
         self._chunk_span = _Span()
         self._chunk_counts = {}
-        self._total = _Span()
         self._flushed = _Span()
         self._chunk_indexes = []
         self._metadata_indexes = []
@@ -622,7 +625,7 @@ class BagWriter:
     @property
     def message_count(self):
         """Number of messages written so far (int)."""
-        return self._total.count
+        return self._flushed.count + self._chunk_span.count
 
     @property
     def flushed_message_count(self):
@@ -680,10 +683,16 @@ class BagWriter:
             if not isinstance(data, (bytes, bytearray, memoryview)):
                 raise BagError(f'topic {topic}: data must be serialised bytes, got '
                                f'{type(data).__name__} (use write_msg for message objects)')
-            log_time = _check_time(log_time_ns, 'log_time_ns')
-            publish_time = (log_time if publish_time_ns is None
-                            else _check_time(publish_time_ns, 'publish_time_ns'))
-            self._append(entry, bytes(data), log_time, publish_time)
+            log_time = (log_time_ns if type(log_time_ns) is int and 0 <= log_time_ns <= INT64_MAX
+                        else _check_time(log_time_ns, 'log_time_ns'))
+            if publish_time_ns is None:
+                publish_time = log_time
+            elif type(publish_time_ns) is int and 0 <= publish_time_ns <= INT64_MAX:
+                publish_time = publish_time_ns
+            else:
+                publish_time = _check_time(publish_time_ns, 'publish_time_ns')
+            self._append(entry, data if type(data) is bytes else bytes(data), log_time,
+                         publish_time)
 
     def write_msg(self, topic, msg, log_time_ns, publish_time_ns=None):
         """Serialise ``msg`` with rclpy and write it (see :meth:`write`); returns nothing."""
@@ -731,7 +740,7 @@ class BagWriter:
 
     def __repr__(self):
         state = 'closed' if self._closed else 'open'
-        return f'<BagWriter {self.path} {state}, {self._total.count} messages>'
+        return f'<BagWriter {self.path} {state}, {self.message_count} messages>'
 
     # -- internals (lock held) ----------------------------------------------------------------
     def _check_open(self):
@@ -770,12 +779,20 @@ class BagWriter:
     def _append(self, entry, data, log_time, publish_time):
         channel_id = entry.channel.id
         offset = self._chunk.count
-        self._to_chunk(Message(channel_id=channel_id, log_time=log_time, data=data,
-                               publish_time=publish_time, sequence=0))
+        if offset == 0:
+            self._chunk_opened = time.monotonic()
+        # the Message record packed in one go (mcap's Message.write, ~10x cheaper)
+        self._chunk.write(_MESSAGE_HEAD.pack(_OP_MESSAGE, 22 + len(data), channel_id, 0,
+                                             log_time, publish_time))
+        self._chunk.write(data)
         self._chunk_index.setdefault(channel_id, []).append((log_time, offset))
         self._chunk_counts[channel_id] = self._chunk_counts.get(channel_id, 0) + 1
-        self._chunk_span.add(log_time)
-        self._total.add(log_time)
+        span = self._chunk_span            # inlined _Span.add: this is the hot path
+        span.count += 1
+        if span.start is None or log_time < span.start:
+            span.start = log_time
+        if span.end is None or log_time > span.end:
+            span.end = log_time
         entry.count += 1
         if self._chunk.count >= self._chunk_size or (
                 self._flush_period is not None
@@ -816,6 +833,13 @@ class BagWriter:
         if snapshot and time.monotonic() - self._yaml_written >= self._yaml_period:
             self._write_metadata_yaml()
 
+    def _total_span(self):
+        """Span of every message written: on disk plus the open chunk."""
+        total = _Span()
+        total.merge(self._flushed)
+        total.merge(self._chunk_span)
+        return total
+
     def _write_raw(self, data):
         self._file.write(data)
         self._pos += len(data)
@@ -827,7 +851,7 @@ class BagWriter:
 
     def _metadata(self, final):
         """BagMetadata of everything written (final) or of what is on disk already."""
-        span = self._total if final else self._flushed
+        span = self._total_span() if final else self._flushed
         topics = [(_topic_metadata(name, t.type_name, t.qos, t.type_hash),
                    t.count if final else t.flushed) for name, t in self._topics.items()]
         files = [(self.mcap_path.name, span.count, span.start, span.end)]
@@ -863,10 +887,11 @@ class BagWriter:
 
         channel_counts = {t.channel.id: t.count for t in self._topics.values() if t.count}
         statistics = Statistics(
-            message_count=self._total.count, schema_count=len(self._schemas),
+            message_count=self._total_span().count, schema_count=len(self._schemas),
             channel_count=len(self._topics), attachment_count=0,
             metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
-            message_start_time=self._total.start or 0, message_end_time=self._total.end or 0,
+            message_start_time=self._total_span().start or 0,
+            message_end_time=self._total_span().end or 0,
             channel_message_counts=dict(sorted(channel_counts.items())))
         _group(Opcode.SCHEMA, self._schemas.values())
         _group(Opcode.CHANNEL, [t.channel for t in self._topics.values()])

@@ -108,3 +108,45 @@ def wrench_stamped(stamp_ns, frame_id, force, torque=(0.0, 0.0, 0.0)):
 def point_stamped(stamp_ns, frame_id, point):
     """Serialized geometry_msgs/PointStamped (bytes) with point (x, y, z) in m."""
     return _pad_to(_header_bytes(stamp_ns, frame_id), 8) + struct.pack('<3d', *point)
+
+
+class _Writer:
+    """Little-endian CDR writer with alignment relative to the payload start."""
+
+    def __init__(self):
+        self.buf = bytearray(HEADER_LE)
+
+    def align(self, n):
+        self.buf += b'\x00' * ((-(len(self.buf) - 4)) % n)
+
+    def u8(self, v):
+        self.buf.append(v)
+
+    def u32(self, v):
+        self.align(4)
+        self.buf += struct.pack('<I', v)
+
+    def string(self, text):
+        data = text.encode('utf-8') + b'\x00'
+        self.u32(len(data))
+        self.buf += data
+
+
+def diagnostic_array(stamp_ns, frame_id, statuses):
+    """Serialized diagnostic_msgs/DiagnosticArray (bytes) from (level, name, message,
+    hardware_id, [(key, value), ...]) tuples; zero padding, so deterministic."""
+    w = _Writer()
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    w.buf += struct.pack('<iI', sec, nsec)
+    w.string(frame_id)
+    w.u32(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        w.u8(level)
+        w.string(name)
+        w.string(message)
+        w.string(hardware_id)
+        w.u32(len(values))
+        for key, value in values:
+            w.string(key)
+            w.string(value)
+    return bytes(w.buf)

@@ -159,9 +159,20 @@ class EngineConfig:
     track_frame: str = 'track'
     stale_timeout_s: float = 0.5
     max_position_jump_m: float = 5.0
-    backwards_tolerance_m: float = 0.05
+    backwards_tolerance_m: float = 0.5
     layout: TrackLayout = field(default_factory=TrackLayout.everywhere)
     solver: SolverConfig = field(default_factory=SolverConfig)
+
+
+def engine_config(params):
+    """EngineConfig from the node's parameter values (dict name -> value, see parameters.py)."""
+    layout = (TrackLayout.from_yaml(params['layout_file']) if params['layout_file']
+              else TrackLayout.everywhere(params['joint_chainage_m']))
+    return EngineConfig(
+        track_frame=params['track_frame'], stale_timeout_s=params['stale_timeout_s'],
+        max_position_jump_m=params['max_position_jump_m'], layout=layout,
+        solver=SolverConfig(speed_tol=params['speed_tol_mps'],
+                            accel_limit=params['accel_limit_mps2'] or math.inf))
 
 
 class PredictorEngine:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 
@@ -58,14 +58,7 @@ def output_payloads(out, frame_id):
             cdr.point_stamped(out.stamp, frame_id, (float(out.chainage), 0.0, z)))
 
 
-def diagnostics_message(statuses, now_ns, hardware_id):
-    """DiagnosticArray from engine statuses (name, level, message, [(key, value)])."""
-    arr = DiagnosticArray()
-    set_stamp(arr.header, now_ns)
-    for name, level, message, values in statuses:
-        st = DiagnosticStatus()
-        st.name, st.message, st.hardware_id = name, message, hardware_id
-        st.level = bytes([level])
-        st.values = [KeyValue(key=k, value=v) for k, v in values]
-        arr.status.append(st)
-    return arr
+def diagnostics_payload(statuses, now_ns, hardware_id):
+    """Serialized DiagnosticArray (bytes) of engine statuses, deterministic (zero padding)."""
+    return cdr.diagnostic_array(now_ns, '', [(level, name, message, hardware_id, values)
+                                             for name, level, message, values in statuses])

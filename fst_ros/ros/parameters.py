@@ -116,5 +116,36 @@ def apply_overrides(track, vehicle, values):
     return track.replace(**tr) if tr else track, vehicle.replace(**ve) if ve else vehicle
 
 
+def physical_from_files(params):
+    """(TrackParams, VehicleParams) from params['track_file'] / ['vehicle_file'] or the
+    reference files."""
+    track = (TrackParams.from_yaml(params['track_file']) if params.get('track_file')
+             else TrackParams.reference())
+    vehicle = (VehicleParams.from_yaml(params['vehicle_file']) if params.get('vehicle_file')
+               else VehicleParams.reference())
+    return track, vehicle
+
+
+def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
+    """(HarmonicTable, path) for the node parameters: table_file if it matches the physical
+    parameters, otherwise the cached table, built (and saved) when missing."""
+    from fst_ros.vehicle.precompute import get_or_build
+    from fst_ros.vehicle.table import HarmonicTable, speed_grid
+    if params.get('table_file'):
+        try:
+            return (HarmonicTable.load(params['table_file'], track=track, vehicle=vehicle),
+                    params['table_file'])
+        except Exception as exc:  # noqa: BLE001 - reported, then rebuilt below
+            warn(f'{exc}')
+    speeds = speed_grid(params['table_max_speed_kmh'] / 3.6, params['table_step_kmh'] / 3.6)
+    table, path = get_or_build(track, vehicle, speeds, S=params['table_harmonics'] or 'auto',
+                               tol=params['table_tolerance'],
+                               path=params.get('table_file') or None,
+                               workers=params['table_workers'] or None, progress=progress,
+                               log=log)
+    return table, str(path)
+
+
 __all__ = ['NODE_NAME', 'NodeParam', 'TrackParams', 'VehicleParams', 'apply_overrides',
-           'node_defaults', 'node_parameters', 'physical_parameters']
+           'load_table', 'node_defaults', 'node_parameters', 'physical_from_files',
+           'physical_parameters']

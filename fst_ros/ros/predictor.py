@@ -8,7 +8,6 @@ The callbacks only convert messages and call :class:`fst_ros.ros.engine.Predicto
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 
@@ -16,20 +15,14 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
 
 from fst_ros.paramset import ParameterError
 from fst_ros.ros import messages as m
 from fst_ros.ros.cdr import CdrError
-from fst_ros.ros.engine import EngineConfig, PredictorEngine, TrackLayout
-from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, node_parameters,
-                                    physical_parameters)
-from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.online import SolverConfig
-from fst_ros.vehicle.params import VehicleParams
-from fst_ros.vehicle.precompute import get_or_build
-from fst_ros.vehicle.table import HarmonicTable, speed_grid
+from fst_ros.ros.qos import OUTPUT_QOS, input_qos
+from fst_ros.ros.engine import PredictorEngine, engine_config
+from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, load_table, node_parameters,
+                                    physical_from_files, physical_parameters)
 
 #: (topic, message type, direction) of everything the node uses; names are relative
 #: (namespace- and remap-friendly) except /diagnostics.
@@ -41,26 +34,6 @@ TOPICS = {
     'displacement': ('rail_displacement', m.DISPLACEMENT_TYPE, 'out'),
     'diagnostics': ('/diagnostics', m.DIAGNOSTICS_TYPE, 'out'),
 }
-OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                        reliability=ReliabilityPolicy.RELIABLE)
-
-
-INPUT_DEPTH = 100
-
-
-def input_qos(reliability):
-    """QoS of the input subscriptions: best effort keep-last 100 (default) or reliable keep-all.
-
-    The deep best-effort queue absorbs bursts (e.g. a garbage-collection pause); the reliable
-    option keeps every sample (DDS flow control holds a reliable publisher back instead).
-    """
-    if reliability == 'best_effort':
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_DEPTH,
-                          reliability=ReliabilityPolicy.BEST_EFFORT)
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=INPUT_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE)
-
-
 def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
     text = f'{desc} [{unit}]' if unit and unit != '-' else desc
     if choices:
@@ -82,14 +55,8 @@ class PredictorNode(Node):
         self.p = self._declare_parameters()
         track, vehicle = self._physical_parameters()
         self.table, self.table_path = self._load_table(track, vehicle)
-        layout = (TrackLayout.from_yaml(self.p['layout_file']) if self.p['layout_file']
-                  else TrackLayout.everywhere(self.p['joint_chainage_m']))
-        accel = self.p['accel_limit_mps2'] or math.inf
-        self.engine = PredictorEngine(self.table, EngineConfig(
-            track_frame=self.p['track_frame'], stale_timeout_s=self.p['stale_timeout_s'],
-            max_position_jump_m=self.p['max_position_jump_m'], layout=layout,
-            solver=SolverConfig(speed_tol=self.p['speed_tol_mps'], accel_limit=accel)),
-            table_path=self.table_path)
+        self.engine = PredictorEngine(self.table, engine_config(self.p),
+                                      table_path=self.table_path)
         self.frame = self.p['track_frame']
         self.pub_force = self.create_publisher(m.WrenchStamped, TOPICS['force'][0], OUTPUT_QOS)
         self.pub_disp = self.create_publisher(m.PointStamped, TOPICS['displacement'][0],
@@ -128,10 +95,7 @@ class PredictorNode(Node):
         return values
 
     def _physical_parameters(self):
-        track = (TrackParams.from_yaml(self.p['track_file']) if self.p['track_file']
-                 else TrackParams.reference())
-        vehicle = (VehicleParams.from_yaml(self.p['vehicle_file']) if self.p['vehicle_file']
-                   else VehicleParams.reference())
+        track, vehicle = physical_from_files(self.p)
         values = {}
         for name, value, unit, doc in physical_parameters(track, vehicle):
             self.declare_parameter(name, value, _descriptor(doc, unit))
@@ -140,14 +104,6 @@ class PredictorNode(Node):
 
     def _load_table(self, track, vehicle):
         log = self.get_logger()
-        if self.p['table_file']:
-            try:
-                table = HarmonicTable.load(self.p['table_file'], track=track, vehicle=vehicle)
-                return table, self.p['table_file']
-            except Exception as exc:  # noqa: BLE001 - reported, then rebuilt or fatal
-                log.warning(f'{exc}')
-        speeds = speed_grid(self.p['table_max_speed_kmh'] / 3.6, self.p['table_step_kmh'] / 3.6)
-        S = self.p['table_harmonics'] or 'auto'
         state = {'t': 0.0}
 
         def progress(done, total):
@@ -155,12 +111,8 @@ class PredictorNode(Node):
                 state['t'] = time.monotonic()
                 log.info(f'building the harmonic table: {done}/{total} speeds')
 
-        table, path = get_or_build(track, vehicle, speeds, S=S,
-                                   tol=self.p['table_tolerance'],
-                                   path=self.p['table_file'] or None,
-                                   workers=self.p['table_workers'] or None,
-                                   progress=progress, log=log.info)
-        return table, str(path)
+        return load_table(self.p, track, vehicle, log=log.info, warn=log.warning,
+                          progress=progress)
 
     def _open_bag(self, input_qos_profile):
         from fst_ros.ros.bagio import BagWriter
@@ -228,11 +180,10 @@ class PredictorNode(Node):
 
     def _publish_diagnostics(self):
         now = self._now()
-        msg = m.diagnostics_message(self.engine.diagnostics(now), now,
-                                    f'{NODE_NAME} {self.table.digest()[:12]}')
-        self.pub_diag.publish(msg)
-        if self.bag is not None:
-            self._record('diagnostics', serialize_message(msg), now)
+        data = m.diagnostics_payload(self.engine.diagnostics(now), now,
+                                     f'{NODE_NAME} {self.table.digest()[:12]}')
+        self.pub_diag.publish(data)
+        self._record('diagnostics', data, now)
 
     def close(self):
         """Finish the bag (summary + metadata.yaml); safe to call twice."""

@@ -100,13 +100,17 @@ class HarmonicTable:
         return float(self.speeds[-1])
 
     def digest(self):
-        """SHA-256 identifying this table: parameters, grid, S and the H data."""
+        """SHA-256 identifying this table: parameters, grid, S and the H data (cached)."""
+        cached = self.__dict__.get('_digest')
+        if cached is not None:
+            return cached
         h = hashlib.sha256()
         h.update(self.track.digest().encode())
         h.update(self.vehicle.digest().encode())
         h.update(np.ascontiguousarray(self.speeds).tobytes())
         h.update(np.ascontiguousarray(self.H).tobytes())
-        return h.hexdigest()
+        self.__dict__['_digest'] = h.hexdigest()
+        return self.__dict__['_digest']
 
     def describe(self):
         """One-line human description: grid, S, digest prefix, stated errors."""

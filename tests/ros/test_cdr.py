@@ -68,3 +68,20 @@ def test_big_endian_and_malformed_input():
     for bad in (b'', b'\x00\x01', b'\x07\x07\x00\x00' + good[4:], good[:12], good[:-3]):
         with pytest.raises(cdr.CdrError):
             cdr.read_point_stamped(bad)
+
+
+def test_diagnostic_array_writer_matches_rclpy():
+    from diagnostic_msgs.msg import DiagnosticArray
+    rng = random.Random(11)
+    for _ in range(100):
+        statuses = [(rng.randint(0, 3), 'n' * rng.randint(0, 9), 'm' * rng.randint(0, 30),
+                     'h' * rng.randint(0, 5),
+                     [('k' * rng.randint(1, 7), 'v' * rng.randint(0, 12))
+                      for _ in range(rng.randint(0, 6))]) for _ in range(rng.randint(0, 4))]
+        data = cdr.diagnostic_array(1_234_000_000_567, 'fr' * rng.randint(0, 3), statuses)
+        msg = deserialize_message(data, DiagnosticArray)
+        assert len(serialize_message(msg)) == len(data)
+        got = [(st.level[0], st.name, st.message, st.hardware_id,
+                [(kv.key, kv.value) for kv in st.values]) for st in msg.status]
+        assert got == statuses
+        assert msg.header.stamp.sec == 1234 and msg.header.stamp.nanosec == 567

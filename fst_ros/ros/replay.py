@@ -1,0 +1,367 @@
+"""Replay a recorded bag through the predictor: ``fst-replay BAG --out OUTBAG`` (or ``--rate``).
+
+Offline (default): the bag's messages are fed in log-time order (= the order the node would
+have received them, with the bag's receive times as the node clock) into the same
+:class:`~fst_ros.ros.engine.PredictorEngine` with the same parameters as the live node, as
+fast as the machine allows, with a progress bar. The output bag (rosbag2 MCAP) holds the
+input topics as recorded, ``/contact_force`` and ``/rail_displacement`` (the bytes the node
+would publish, logged at the input's receive time) and ``/diagnostics`` every
+``diagnostics_period_s`` of bag time. A summary (JSON + text) and a PNG plot against chainage
+are written next to it.
+
+Real time (``--rate R``): publishes ``/clock`` and the recorded topics over DDS like ``ros2 bag
+play --clock``, R times faster than recorded, to drive a live node running with
+``use_sim_time:=true`` (see :mod:`fst_ros.ros.player`).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fst_ros.paramset import ParameterError
+from fst_ros.ros import messages as m
+from fst_ros.ros.bagio import BagError, BagReader, BagWriter
+from fst_ros.ros.cdr import CdrError
+from fst_ros.ros.engine import PredictorEngine, engine_config
+from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, load_table, node_defaults,
+                                    physical_from_files)
+
+INPUT_TOPICS = {'separate': {'/speed': m.SPEED_TYPE, '/position': m.POSITION_TYPE},
+                'odometry': {'/odom': m.ODOMETRY_TYPE}}
+OUTPUTS = {'/contact_force': m.FORCE_TYPE, '/rail_displacement': m.DISPLACEMENT_TYPE,
+           '/diagnostics': m.DIAGNOSTICS_TYPE}
+
+
+@dataclass
+class ReplayResult:
+    """What a replay produced: the predictions (arrays) and the engine's counters."""
+
+    stamps: list = field(default_factory=list)      #: ns
+    chainage: list = field(default_factory=list)    #: m
+    speed: list = field(default_factory=list)       #: m/s
+    force: list = field(default_factory=list)       #: N, compressive +
+    rail: list = field(default_factory=list)        #: m, downward + (NaN off slab)
+    section: list = field(default_factory=list)
+    flags: list = field(default_factory=list)
+    inputs: dict = field(default_factory=dict)      #: messages read per topic
+    totals: dict = field(default_factory=dict)      #: engine counters
+    monitors: dict = field(default_factory=dict)    #: input monitor counters
+    warnings: list = field(default_factory=list)
+    weight: float = math.nan
+    seconds: float = math.nan                       #: wall time of the message loop
+    bag_seconds: float = math.nan                   #: recorded duration of the inputs
+
+    def arrays(self):
+        """The prediction lists as numpy arrays (dict)."""
+        return {k: np.asarray(getattr(self, k)) for k in ('stamps', 'chainage', 'speed',
+                                                           'force', 'rail', 'flags')}
+
+
+def resolve_parameters(overrides=None, params_file=None):
+    """Node parameter values: config/predictor.yaml, then a params file, then overrides."""
+    import yaml
+    values = dict(node_defaults())
+    if params_file:
+        doc = yaml.safe_load(Path(params_file).read_text()) or {}
+        section = doc.get(NODE_NAME, doc.get('/**', {})).get('ros__parameters', {})
+        values.update(section)
+    values.update(overrides or {})
+    return values
+
+
+def replay(bag, out, params, *, progress=None, log=print):
+    """Replay ``bag`` into the output bag ``out`` with node parameters ``params``.
+
+    Returns a :class:`ReplayResult`. ``progress(done, total)`` reports messages processed.
+    Raises BagError for an unreadable bag or one without the input topics.
+    """
+    track, vehicle = physical_from_files(params)
+    phys = {k: v for k, v in params.items() if k.startswith(('track.', 'vehicle.'))}
+    track, vehicle = apply_overrides(track, vehicle, phys)
+    table, table_path = load_table(params, track, vehicle, log=log, warn=log)
+    engine = PredictorEngine(table, engine_config(params), table_path=table_path)
+    reader = BagReader(bag)
+    result = ReplayResult(weight=vehicle.weight, warnings=list(reader.warnings))
+    mode = params['input_mode']
+    wanted = INPUT_TOPICS[mode]
+    topics = {t.name: t for t in reader.topics()}
+    missing = [t for t in wanted if t not in topics]
+    if missing:
+        raise BagError(f'{bag}: no {", ".join(missing)} topic for input_mode={mode} (the bag '
+                       f'has {sorted(topics)})')
+    for name, typ in wanted.items():
+        if topics[name].type != typ:
+            raise BagError(f'{bag}: topic {name} has type {topics[name].type}, expected {typ}')
+    frame = params['track_frame']
+    period = int(params['diagnostics_period_s'] * 1e9)
+    total = sum(topics[t].message_count for t in wanted)
+    writer = BagWriter(out, flush_period_s=None)
+    try:
+        for name in wanted:
+            writer.add_topic(name, wanted[name], topics[name].offered_qos_profiles)
+        from fst_ros.ros.qos import OUTPUT_QOS
+        for name, typ in OUTPUTS.items():
+            writer.add_topic(name, typ, OUTPUT_QOS)
+        next_diag = None
+        done = 0
+        first = last = None
+        t_start = time.perf_counter()
+        handlers = {'/speed': _speed, '/position': _position, '/odom': _odometry}
+        for msg in reader.messages(list(wanted)):
+            recv = msg.log_time_ns
+            if next_diag is None:
+                next_diag = recv + period
+                first = recv
+            last = recv
+            while recv >= next_diag:      # the node's diagnostics timer, in bag time
+                _diagnostics(writer, engine, next_diag, table)
+                next_diag += period
+            writer.write(msg.topic, msg.data, recv, msg.publish_time_ns)
+            out_pred = handlers[msg.topic](engine, msg.data, recv)
+            if out_pred is not None:
+                force, disp = m.output_payloads(out_pred, frame)
+                writer.write('/contact_force', force, recv)
+                writer.write('/rail_displacement', disp, recv)
+                _collect(result, out_pred)
+            result.inputs[msg.topic] = result.inputs.get(msg.topic, 0) + 1
+            done += 1
+            if progress and (done % 500 == 0 or done == total):
+                progress(done, total)
+        if next_diag is not None:
+            _diagnostics(writer, engine, next_diag, table)
+        result.seconds = time.perf_counter() - t_start
+        result.bag_seconds = (last - first) / 1e9 if first is not None else 0.0
+    finally:
+        writer.close()
+    result.totals = dict(engine.totals)
+    result.monitors = {mon.name: dict(messages=mon.count, invalid=mon.invalid,
+                                      out_of_order=mon.out_of_order,
+                                      wrong_frame=mon.wrong_frame)
+                       for mon in (engine.speed_in, engine.position_in)}
+    return result
+
+
+def _speed(engine, data, recv):
+    try:
+        return engine.on_speed(*m.read_speed(data), recv)
+    except CdrError:
+        engine.reject('speed')
+
+
+def _position(engine, data, recv):
+    try:
+        return engine.on_position(*m.read_position(data), recv)
+    except CdrError:
+        engine.reject('position')
+
+
+def _odometry(engine, data, recv):
+    try:
+        return engine.on_odometry(*m.read_odometry(data), recv)
+    except CdrError:
+        engine.reject('position')
+
+
+def _diagnostics(writer, engine, now, table):
+    data = m.diagnostics_payload(engine.diagnostics(now), now,
+                                 f'{NODE_NAME} {table.digest()[:12]}')
+    writer.write('/diagnostics', data, now)
+
+
+def _collect(result, out):
+    result.stamps.append(out.stamp)
+    result.chainage.append(out.chainage)
+    result.speed.append(out.speed)
+    result.force.append(out.force)
+    result.rail.append(out.rail_displacement)
+    result.section.append(out.section)
+    result.flags.append(out.flags)
+
+
+# ---------------------------------------------------------------------------------------------
+# summary and plot
+
+
+def summarize(result):
+    """Dict summary: overall and per-section force extremes, DMF, displacement, speed."""
+    a = result.arrays()
+    W = result.weight
+    sections = {}
+    for name in dict.fromkeys(result.section):
+        sel = np.array([s == name for s in result.section])
+        key = name or 'not floating slab'
+        f, y, x, v = a['force'][sel], a['rail'][sel], a['chainage'][sel], a['speed'][sel]
+        entry = dict(outputs=int(sel.sum()), chainage_m=[float(x.min()), float(x.max())],
+                     speed_kmh=[float(np.abs(v).min() * 3.6), float(np.abs(v).max() * 3.6)],
+                     force_max_N=float(f.max()), force_min_N=float(f.min()),
+                     dmf_max=float(f.max() / W), dmf_min=float(f.min() / W))
+        if np.isfinite(y).any():
+            entry['rail_displacement_max_mm'] = float(np.nanmax(y) * 1e3)
+            entry['rail_displacement_min_mm'] = float(np.nanmin(y) * 1e3)
+        sections[key] = entry
+    on = np.isfinite(a['rail'])
+    overall = dict(outputs=int(a['force'].size), inputs=result.inputs, weight_N=W)
+    if on.any():
+        overall.update(force_max_N=float(a['force'][on].max()),
+                       force_min_N=float(a['force'][on].min()),
+                       dmf_max=float(a['force'][on].max() / W),
+                       dmf_min=float(a['force'][on].min() / W),
+                       rail_displacement_max_mm=float(a['rail'][on].max() * 1e3),
+                       max_speed_kmh=float(np.abs(a['speed']).max() * 3.6))
+    return dict(overall=overall, sections=sections, diagnostics=result.totals,
+                inputs=result.monitors, bag_warnings=result.warnings)
+
+
+def summary_text(summary):
+    """A short human-readable rendering of :func:`summarize`'s dict."""
+    o = summary['overall']
+    lines = [f'outputs: {o["outputs"]} (inputs {o["inputs"]}); static wheel load '
+             f'{o["weight_N"] / 1e3:.2f} kN']
+    if 'dmf_max' in o:
+        lines.append(f'on floating slab: contact force {o["force_min_N"] / 1e3:.2f} .. '
+                     f'{o["force_max_N"] / 1e3:.2f} kN, DMF {o["dmf_min"]:.4f} .. '
+                     f'{o["dmf_max"]:.4f}, max rail displacement '
+                     f'{o["rail_displacement_max_mm"]:.3f} mm, max speed '
+                     f'{o["max_speed_kmh"]:.1f} km/h')
+    for name, s in summary['sections'].items():
+        extra = (f', rail {s["rail_displacement_min_mm"]:.3f} .. '
+                 f'{s["rail_displacement_max_mm"]:.3f} mm' if 'rail_displacement_max_mm' in s
+                 else '')
+        lines.append(f'  {name}: {s["outputs"]} outputs, chainage {s["chainage_m"][0]:.0f} .. '
+                     f'{s["chainage_m"][1]:.0f} m, {s["speed_kmh"][0]:.1f} .. '
+                     f'{s["speed_kmh"][1]:.1f} km/h, DMF {s["dmf_min"]:.4f} .. '
+                     f'{s["dmf_max"]:.4f}{extra}')
+    d = summary['diagnostics']
+    issues = {k: v for k, v in d.items() if v and k != 'outputs'}
+    lines.append(f'diagnostics: {issues or "none"}; inputs {summary["inputs"]}')
+    if summary['bag_warnings']:
+        lines.append(f'bag warnings: {summary["bag_warnings"]}')
+    return '\n'.join(lines)
+
+
+def plot(result, path, title):
+    """PNG of speed, contact force and rail displacement against chainage; returns path."""
+    from fst_ros.cli.common import pyplot
+    plt = pyplot()
+    a = result.arrays()
+    fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    x = a['chainage']
+    ax[0].plot(x, np.abs(a['speed']) * 3.6, lw=0.8)
+    ax[0].set_ylabel('speed [km/h]')
+    ax[1].plot(x, a['force'] / 1e3, lw=0.5)
+    ax[1].axhline(result.weight / 1e3, color='k', lw=0.6, ls='--', label='(M1+M2) g')
+    ax[1].set_ylabel('contact force [kN]')
+    ax[1].legend(loc='upper right', fontsize=8)
+    ax[2].plot(x, a['rail'] * 1e3, lw=0.5, color='C2')
+    ax[2].set_ylabel('rail displacement\nunder wheel [mm, down +]')
+    ax[2].invert_yaxis()
+    ax[2].set_xlabel('chainage [m]')
+    secs = {}
+    for xi, s in zip(x, result.section):
+        if s:
+            lo, hi = secs.get(s, (xi, xi))
+            secs[s] = (min(lo, xi), max(hi, xi))
+    for name, (lo, hi) in secs.items():
+        for axis in ax:
+            axis.axvspan(lo, hi, color='0.92', zorder=0)
+        ax[0].text(0.5 * (lo + hi), ax[0].get_ylim()[1], name, ha='center', va='top',
+                   fontsize=8, color='0.4')
+    for axis in ax:
+        axis.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main(args=None):
+    """Command line of fst-replay; returns the exit code."""
+    parser = argparse.ArgumentParser(prog='fst-replay', description=__doc__.split('\n')[0])
+    parser.add_argument('bag', help='input bag directory (or .mcap)')
+    parser.add_argument('--out', help='output bag directory (offline replay)')
+    parser.add_argument('--rate', type=float,
+                        help='real-time mode: publish /clock and the topics at this rate')
+    parser.add_argument('--until-s', type=float,
+                        help='real-time mode: stop after this much bag time (s)')
+    parser.add_argument('--layout', help='floating-slab layout YAML (layout_file)')
+    parser.add_argument('--table', help='harmonic table file (table_file)')
+    parser.add_argument('--params-file', help='ROS 2 parameters file for fst_predictor')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='override a node parameter (as --ros-args -p)')
+    parser.add_argument('--no-progress', action='store_true')
+    parser.add_argument('--no-plot', action='store_true')
+    opts = parser.parse_args(args)
+    if opts.rate is not None:
+        from fst_ros.ros.player import play
+        return play(opts.bag, rate=opts.rate, until_s=opts.until_s,
+                    progress=not opts.no_progress)
+    if not opts.out:
+        parser.error('--out OUTBAG is required for the offline replay (or give --rate)')
+    try:
+        overrides = dict(_parse_param(p) for p in opts.param)
+        if opts.layout:
+            overrides['layout_file'] = opts.layout
+        if opts.table:
+            overrides['table_file'] = opts.table
+        params = resolve_parameters(overrides, opts.params_file)
+    except (ParameterError, ValueError, OSError) as exc:
+        print(f'fst-replay: {exc}', file=sys.stderr)
+        return 2
+    from tqdm import tqdm
+    bar = tqdm(desc='replay', unit='msg', disable=opts.no_progress)
+
+    def progress(done, total):
+        bar.total = total
+        bar.update(done - bar.n)
+
+    t0 = time.perf_counter()
+    try:
+        result = replay(opts.bag, opts.out, params, progress=progress,
+                        log=lambda msg: bar.write(msg))
+    except (BagError, ParameterError) as exc:
+        bar.close()
+        print(f'fst-replay: {exc}', file=sys.stderr)
+        return 2
+    elapsed = time.perf_counter() - t0
+    bar.close()
+    out = Path(opts.out)
+    summary = summarize(result)
+    n_in = sum(result.inputs.values())
+    summary['replay'] = dict(
+        seconds_total=elapsed, seconds_loop=result.seconds,
+        messages_per_second=n_in / result.seconds if result.seconds else math.inf,
+        times_real_time=result.bag_seconds / result.seconds if result.seconds else math.inf)
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=True))
+    text = summary_text(summary)
+    (out / 'summary.txt').write_text(text + '\n')
+    if not opts.no_plot and result.force:
+        plot(result, out / 'prediction.png', f'{Path(opts.bag).name}: predicted wheel-rail force')
+    print(text)
+    rep = summary['replay']
+    print(f'wrote {out}/ (bag, summary.json, summary.txt'
+          f'{", prediction.png" if not opts.no_plot else ""}); {n_in} input messages, '
+          f'{rep["messages_per_second"]:.0f} msg/s ({rep["times_real_time"]:.0f} x real time;'
+          f' {elapsed:.2f} s in all)')
+    return 0
+
+
+def _parse_param(text):
+    name, sep, value = text.partition(':=')
+    if not sep:
+        name, sep, value = text.partition('=')
+    if not sep or not name:
+        raise ValueError(f'parameter override must be NAME:=VALUE, got {text!r}')
+    import yaml
+    return name.strip(), yaml.safe_load(value)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,188 @@
+"""fst-replay: every bundled bag, faults, determinism, truncated/missing input, the live node."""
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.highlevel import AnyReader
+
+from fst_ros.ros.bagio import BagError, BagReader
+from fst_ros.ros.replay import main, replay, resolve_parameters
+
+BAGS = Path(__file__).resolve().parents[2] / 'bags'
+CASES = {'underground_run': {}, 'underground_run_odom': {'input_mode': 'odometry'},
+         'faulty_run': {}, 'high_speed_run': {'table_max_speed_kmh': 320.0}}
+
+
+def _params(name, table_file, **extra):
+    layout = BAGS / 'layouts' / f'{name.replace("_odom", "")}.yaml'
+    return resolve_parameters(dict(CASES[name], layout_file=str(layout),
+                                   **({'table_file': str(table_file)} if table_file else {}),
+                                   **extra))
+
+
+def _valid_inputs(bag):
+    """Independent count (rosbags) of the position samples the node must answer."""
+    good_speed_seen, n = False, 0
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            frame_ok = msg.header.frame_id in ('', 'track')
+            if conn.topic == '/odom':
+                v, x = msg.twist.twist.linear.x, msg.pose.pose.position.x
+                if frame_ok and math.isfinite(v) and abs(v) <= 200 and math.isfinite(x):
+                    n += 1
+            elif conn.topic == '/speed':
+                v = msg.twist.linear.x
+                good_speed_seen |= frame_ok and math.isfinite(v) and abs(v) <= 200
+            elif conn.topic == '/position':
+                n += frame_ok and math.isfinite(msg.point.x) and good_speed_seen
+    return n
+
+
+@pytest.mark.parametrize('name', list(CASES))
+def test_every_bundled_bag_replays_and_nothing_is_lost(name, tmp_path, small_table_file):
+    table = None if name == 'high_speed_run' else small_table_file
+    out = tmp_path / 'out'
+    res = replay(BAGS / name, out, _params(name, table), log=lambda m: None)
+    assert len(res.force) == _valid_inputs(BAGS / name)
+    f, y = np.array(res.force), np.array(res.rail)
+    on = np.isfinite(y)
+    assert on.any() and (~on).any()                  # part of each run is floating slab
+    assert np.all(f[~on] == res.weight)              # elsewhere: the static wheel load
+    assert np.all(y[on] > 0) and np.all((0.6 * res.weight < f) & (f < 1.4 * res.weight))
+    with AnyReader([out]) as reader:
+        counts = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+    assert counts['/contact_force'] == ('geometry_msgs/msg/WrenchStamped', len(res.force))
+    assert counts['/rail_displacement'] == ('geometry_msgs/msg/PointStamped', len(res.force))
+    assert counts['/diagnostics'][1] >= int(res.bag_seconds)
+    for topic, n in res.inputs.items():
+        assert counts[topic][1] == n                  # inputs copied as recorded
+
+
+def test_faulty_bag_gives_diagnostics_not_a_crash(tmp_path, small_table_file):
+    faults = yaml.safe_load((BAGS / 'layouts' / 'faulty_run_faults.yaml').read_text())['faults']
+
+    def count(kind, topic):
+        return sum(1 for f in faults if f['kind'] == kind and f['topic'] == topic)
+
+    res = replay(BAGS / 'faulty_run', tmp_path / 'out', _params('faulty_run', small_table_file),
+                 log=lambda m: None)
+    sp, po = res.monitors['speed'], res.monitors['position']
+    assert sp['invalid'] == count('nan', '/speed') + count('absurd_speed', '/speed')
+    assert po['invalid'] == count('nan', '/position')
+    assert sp['wrong_frame'] == count('wrong_frame', '/speed')
+    assert po['wrong_frame'] == count('wrong_frame', '/position')
+    assert sp['out_of_order'] == count('out_of_order', '/speed')
+    assert po['out_of_order'] == count('out_of_order', '/position')
+    assert res.totals['absurd'] == count('absurd_speed', '/speed')
+    assert res.totals['jumps'] >= count('position_jump', '/position')
+    # the diagnostics in the output bag say so
+    reader = BagReader(tmp_path / 'out')
+    levels = set()
+    for msg in reader.read_msgs(['/diagnostics']):
+        levels |= {(st.name, st.level) for st in msg.msg.status}
+    assert ('fst_ros predictor: inputs', b'\x01') in levels
+    assert ('fst_ros predictor: inputs', b'\x03') in levels        # stale during the gap
+    assert ('fst_ros predictor: prediction', b'\x02') in levels     # the absurd speed
+
+
+def test_replay_is_deterministic_to_the_byte(tmp_path, small_table_file):
+    params = _params('faulty_run', small_table_file)
+    for k in (1, 2):
+        replay(BAGS / 'faulty_run', tmp_path / str(k) / 'out', params, log=lambda m: None)
+    a, b = (tmp_path / str(k) / 'out' / 'out_0.mcap' for k in (1, 2))
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_truncated_bag_replays_what_it_holds(tmp_path, small_table_file):
+    """A bag that ends mid-write (killed recorder): the complete chunks are replayed."""
+    from fst_ros.ros.bagio import BagWriter
+    src = tmp_path / 'cut'
+    reader = BagReader(BAGS / 'underground_run')
+    with BagWriter(src, chunk_size=32_768, flush_period_s=None) as w:
+        for t in reader.topics():
+            w.add_topic(t.name, t.type, t.offered_qos_profiles)
+        for m in reader.messages():
+            w.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    mcap = src / 'cut_0.mcap'
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) * 2 // 3])
+    res = replay(src, tmp_path / 'out', _params('underground_run', small_table_file),
+                 log=lambda m: None)
+    assert res.warnings and 1000 < len(res.force) < 3403
+    full = replay(BAGS / 'underground_run', tmp_path / 'full',
+                  _params('underground_run', small_table_file), log=lambda m: None)
+    assert res.force == full.force[:len(res.force)]      # same predictions up to the cut
+
+
+def test_missing_topic_is_a_clear_error(tmp_path, small_table_file, capsys):
+    with pytest.raises(BagError, match='no /odom topic'):
+        replay(BAGS / 'faulty_run', tmp_path / 'o', _params('underground_run_odom',
+                                                            small_table_file),
+               log=lambda m: None)
+    rc = main([str(BAGS / 'faulty_run'), '--out', str(tmp_path / 'o2'), '--table',
+               str(small_table_file), '-p', 'input_mode:=odometry', '--no-progress'])
+    assert rc == 2 and 'no /odom topic' in capsys.readouterr().err
+
+
+def test_cli_writes_bag_summary_and_plot(tmp_path, small_table_file):
+    out = tmp_path / 'demo'
+    rc = main([str(BAGS / 'underground_run'), '--out', str(out), '--table', str(small_table_file),
+               '--layout', str(BAGS / 'layouts' / 'underground_run.yaml'), '--no-progress'])
+    assert rc == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    sec = summary['sections']['fst_underground']
+    assert 0.98 < sec['dmf_min'] < 1.0 < sec['dmf_max'] < 1.02
+    assert summary['replay']['messages_per_second'] > 0
+    assert (out / 'prediction.png').stat().st_size > 20_000
+    assert 'fst_underground' in (out / 'summary.txt').read_text()
+
+
+def _env(domain_id):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    return env
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.parametrize('name, rate, until', [('underground_run_odom', 20.0, None),
+                                               ('faulty_run', 4.0, 24.0)])
+def test_live_node_fed_the_bag_matches_the_replay(name, rate, until, tmp_path,
+                                                  small_table_file, ros_domain_id):
+    params = _params(name, small_table_file)
+    exe = Path(sys.executable).with_name('predictor')
+    rec = tmp_path / 'live'
+    args = [str(exe), '--ros-args', '-p', 'use_sim_time:=true', '-p', f'record_bag:={rec}',
+            '-p', f'table_file:={small_table_file}', '-p', f'layout_file:={params["layout_file"]}',
+            '-p', f'input_mode:={params["input_mode"]}']
+    node = subprocess.Popen(args, env=_env(ros_domain_id), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        player = subprocess.run([sys.executable, '-m', 'fst_ros.ros.replay', str(BAGS / name),
+                                 '--rate', str(rate), '--no-progress']
+                                + (['--until-s', str(until)] if until else []),
+                                env=_env(ros_domain_id), capture_output=True, text=True,
+                                timeout=300)
+        assert player.returncode == 0, player.stderr
+        time.sleep(1.0)
+    finally:
+        node.send_signal(signal.SIGINT)
+        out, _ = node.communicate(timeout=30)
+    assert node.returncode == 0, out
+    live = [m.msg.wrench.force.z for m in BagReader(rec).read_msgs(['/contact_force'])]
+    res = replay(BAGS / name, tmp_path / 'offline', params, log=lambda m: None)
+    offline = [-f for f in res.force]
+    assert len(live) > 100
+    if until:
+        offline = offline[:len(live)]
+    assert live == offline                                  # bit for bit
