@@ -17,7 +17,8 @@ fst_predictor:
     table_tolerance: 1.0e-4      # [-] contact-force truncation tolerance, fraction of (M1+M2)g
     table_workers: 0             # [-] processes for building the table; 0 = all CPUs
     speed_tol_mps: 0.01          # [m/s] re-solve the coupling when the speed moved this much
-    accel_limit_mps2: 0.0        # [m/s^2] flag predictions above this |dv/dt|; 0 = no check
+    quasi_steady_tol: 1.0e-3     # [-] flag predictions whose estimated quasi-steady error
+                                 #     exceeds this fraction of (M1+M2)g; 0 = no check
     stale_timeout_s: 0.5         # [s] an input older than this is stale
     max_position_jump_m: 5.0     # [m] |dx - v dt| above this is reported as a position jump
     diagnostics_period_s: 1.0    # [s] period of /diagnostics

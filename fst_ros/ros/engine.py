@@ -150,6 +150,7 @@ class Output:
     phase: float                 #: slab phase, m (NaN outside floating slab)
     flags: int                   #: online solver Flags
     section: str                 #: floating-slab section name, '' outside
+    quasi_steady_error: float = 0.0   #: estimated error of the steady-state assumption, x W
 
 
 @dataclass
@@ -172,7 +173,7 @@ def engine_config(params):
         track_frame=params['track_frame'], stale_timeout_s=params['stale_timeout_s'],
         max_position_jump_m=params['max_position_jump_m'], layout=layout,
         solver=SolverConfig(speed_tol=params['speed_tol_mps'],
-                            accel_limit=params['accel_limit_mps2'] or math.inf))
+                            quasi_steady_tol=params['quasi_steady_tol'] or math.inf))
 
 
 class PredictorEngine:
@@ -283,7 +284,7 @@ class PredictorEngine:
                 if flags & flag:
                     self._count(key)
             out = Output(stamp, chainage, speed, pred.force, pred.rail_displacement,
-                         pred.phase, int(flags), section.name)
+                         pred.phase, int(flags), section.name, pred.quasi_steady_error)
         self._count('outputs')
         self.last_output = out
         return out
@@ -356,7 +357,8 @@ class PredictorEngine:
                          f'solved at the table maximum')
         if w['not_quasi_steady']:
             level = max(level, WARN)
-            notes.append('acceleration above the quasi-steady limit')
+            notes.append('accelerating or braking too fast for the quasi-steady prediction '
+                         f'(estimated error above {self.config.solver.quasi_steady_tol:g} W)')
         if w['off_slab']:
             notes.append('outside floating-slab sections: static wheel load published, no '
                          'rail displacement')
@@ -372,6 +374,7 @@ class PredictorEngine:
                        ('dmf', f'{out.force / self.weight:.5f}'),
                        ('rail_displacement_mm', f'{out.rail_displacement * 1e3:.4f}'),
                        ('slab_phase_m', f'{out.phase:.3f}'),
+                       ('quasi_steady_error_W', f'{out.quasi_steady_error:.2e}'),
                        ('section', out.section or 'none (not floating slab)')]
         values += [(k, str(self.totals[k])) for k in ('clamped', 'loss_of_contact',
                                                        'off_slab', 'not_quasi_steady',

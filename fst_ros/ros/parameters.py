@@ -52,8 +52,8 @@ _SPEC = [
     ('table_workers', '-', 'processes used to build the table; 0 = all CPUs', 0, 256),
     ('speed_tol_mps', 'm/s', 're-solve the coupling when the speed moved more than this',
      0.0, 10.0),
-    ('accel_limit_mps2', 'm/s^2', 'flag predictions when abs(dv/dt) exceeds this; 0 = no check',
-     0.0, 100.0),
+    ('quasi_steady_tol', '-', 'flag predictions whose estimated quasi-steady error (fraction '
+     'of (M1+M2) g) exceeds this while accelerating or braking; 0 = no check', 0.0, 1.0),
     ('stale_timeout_s', 's', 'an input older than this is reported stale', 0.001, 3600.0),
     ('max_position_jump_m', 'm', 'abs(dx - v dt) above this is reported as a position jump',
      0.0, 1e6),

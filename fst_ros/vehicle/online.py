@@ -39,7 +39,7 @@ class Flags(enum.IntFlag):
     REVERSED = 4             #: travel in -x: slab phase mirrored
     STATIONARY = 8           #: |v| below stationary_speed: static solution at the position
     LOSS_OF_CONTACT = 16     #: predicted force <= 0 somewhere on the slab: model invalid
-    NOT_QUASI_STEADY = 32    #: acceleration too high for the steady-state assumption
+    NOT_QUASI_STEADY = 32    #: estimated quasi-steady error above quasi_steady_tol
     ABSURD_SPEED = 64        #: |v| above absurd_speed: rejected, no prediction
 
 
@@ -59,6 +59,7 @@ class Prediction:
     flags: Flags
     resolved: bool               #: the coupling was solved (not reused) in this update
     min_force: float             #: minimum force over the slab period at this speed, N
+    quasi_steady_error: float = 0.0  #: estimated error of the steady-state assumption, x W
 
     @property
     def valid(self):
@@ -77,7 +78,8 @@ class SolverConfig:
     refine_tol: float = 1e-7         #: harmonic-balance residual target (x W; ~10 mN)
     max_refine: int = 4              #: refinement steps before a fresh factorisation
     max_rho: float = 0.3             #: renew the LU when a step would contract less than this
-    accel_limit: float = math.inf    #: m/s^2: |dv/dt| above this sets NOT_QUASI_STEADY
+    quasi_steady_tol: float = math.inf   #: x W: estimated error above this sets the flag
+    accel_smoothing_s: float = 0.5   #: s: time constant of the acceleration filter
 
 
 @dataclass
@@ -99,6 +101,8 @@ class SolverState:
     n_refinements: int = 0
     last_speed: float | None = None  #: signed input speed of the previous valid update
     last_time: float | None = None   #: time (s) of the previous valid update
+    accel: float = 0.0               #: filtered acceleration d|v|/dt (m/s^2)
+    speed_sensitivity: float = 0.0   #: sum over n != 0 of |dF_n/dv| (N per m/s)
     stats: dict = field(default_factory=dict)
 
 
@@ -128,6 +132,8 @@ class _Kernel:
         self.phase_per_m = 2j * math.pi * self.n / self.L
         veh = table.vehicle
         self.M1, self.M2, self.ku, self.cu = veh.M1, veh.M2, veh.ku, veh.cu
+        #: decay time (s) of the sprung mass on the suspension, the slowest vehicle mode
+        self.tau = 2.0 * veh.M1 / veh.cu if veh.cu > 0 else math.inf
 
     def hermite(self, speed):
         """(interval i, weights (4,)) of the cubic Hermite interpolant at speed (m/s)."""
@@ -252,6 +258,9 @@ def _solve(kern, state, config, speed):
         state.n_factorisations += 1
         F = kern.solve_lu(state.lu, kern.rhs)
         HF = kern.apply_H(B, w, F)
+    if state.force_h is not None and state.speed != speed:
+        slope = np.abs((F - state.force_h) / (speed - state.speed))
+        state.speed_sensitivity = float(slope.sum() - slope[kern.S])
     state.prev_speed, state.prev_force_h = state.speed, state.force_h
     state.speed, state.force_h, state.rail_h = speed, F, HF
     state.min_force = _min_force(kern, F)
@@ -279,9 +288,9 @@ def step(kernel, state, config, speed, position, time=None):
     if v < config.stationary_speed:
         flags |= _STATIONARY
     if time is not None and state.last_time is not None and time > state.last_time:
-        accel = (speed - state.last_speed) / (time - state.last_time)
-        if abs(accel) > config.accel_limit:
-            flags |= _NOT_QUASI_STEADY
+        dt = time - state.last_time
+        raw = (v - abs(state.last_speed)) / dt
+        state.accel += (raw - state.accel) * dt / (config.accel_smoothing_s + dt)
     resolved = state.speed is None or abs(v - state.speed) > config.speed_tol
     if resolved:
         _solve(kernel, state, config, v)
@@ -291,10 +300,16 @@ def step(kernel, state, config, speed, position, time=None):
     rail = float((e @ state.rail_h).real)
     if state.min_force <= 0.0:
         flags |= _LOSS_OF_CONTACT
+    # quasi-steady error: the vehicle's slowest mode (decay time tau) lags the speed by about
+    # |a| tau, so the force is that of a speed |a| tau earlier (tested against the FE model)
+    qs = abs(state.accel) * kernel.tau * state.speed_sensitivity / kernel.W
+    if qs > config.quasi_steady_tol:
+        flags |= _NOT_QUASI_STEADY
     state.last_speed = speed
     if time is not None:
         state.last_time = time
-    return Prediction(force, rail, s, state.speed, Flags(flags), resolved, state.min_force)
+    return Prediction(force, rail, s, state.speed, Flags(flags), resolved, state.min_force,
+                      qs)
 
 
 class OnlineSolver:

@@ -209,11 +209,19 @@ def test_absurd_speed_is_rejected(small_table):
     assert p.flags & Flags.ABSURD_SPEED and not p.valid
 
 
-def test_acceleration_flag(small_table):
-    solver = OnlineSolver(small_table, SolverConfig(accel_limit=0.5))
-    assert not solver.update(10.0, 0.0, time=0.0).flags & Flags.NOT_QUASI_STEADY
-    assert not solver.update(10.02, 0.2, time=0.1).flags & Flags.NOT_QUASI_STEADY   # 0.2
-    assert solver.update(10.2, 0.4, time=0.2).flags & Flags.NOT_QUASI_STEADY        # 1.8
+def test_quasi_steady_flag_follows_the_acceleration(small_table):
+    """Constant speed: no estimated error; braking hard: flagged, in proportion to |a|."""
+    def run(decel, n=60):
+        solver = OnlineSolver(small_table, SolverConfig(quasi_steady_tol=1e-3))
+        end = 12.0                      # every run ends at the same speed
+        preds = [solver.update(end + decel * 0.05 * (n - 1 - k), 0.7 * k, time=0.05 * k)
+                 for k in range(n)]
+        return preds[-1]
+    steady = run(0.0)
+    assert steady.quasi_steady_error == 0.0 and not steady.flags & Flags.NOT_QUASI_STEADY
+    soft, hard = run(0.2), run(2.0)
+    assert hard.quasi_steady_error == pytest.approx(10 * soft.quasi_steady_error, rel=0.3)
+    assert hard.flags & Flags.NOT_QUASI_STEADY and not soft.flags & Flags.NOT_QUASI_STEADY
 
 
 def test_loss_of_contact_flag(track, vehicle):
