@@ -26,8 +26,8 @@ def main():
           f'{opts.repeats}; target >= 20000 msg/s)')
     try:
         for name, extra in CASES:
-            params = resolve_parameters(dict(extra, layout_file=str(BAGS / 'layouts' /
-                                                                   f'{name.replace("_odom", "")}.yaml')))
+            layout = BAGS / 'layouts' / f'{name.replace("_odom", "")}.yaml'
+            params = resolve_parameters(dict(extra, layout_file=str(layout)))
             times = []
             for k in range(opts.repeats + 1):
                 out = tmp / f'{name}_{k}'

@@ -10,9 +10,10 @@ from pathlib import Path
 
 
 def package_prefix(package, env):
-    """Return the install prefix of `package` from env['AMENT_PREFIX_PATH'], or raise LookupError."""
+    """Return the install prefix of `package` from env['AMENT_PREFIX_PATH'] (or LookupError)."""
     for prefix in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        if prefix and (Path(prefix) / 'share/ament_index/resource_index/packages' / package).is_file():
+        marker = Path(prefix) / 'share/ament_index/resource_index/packages' / package
+        if prefix and marker.is_file():
             return Path(prefix)
     raise LookupError(f'package {package!r} not found in the ament index')
 

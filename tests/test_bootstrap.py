@@ -52,7 +52,8 @@ def test_sourced_ros_install_is_used_instead_of_wheels(tmp_path):
     vpy = venv / 'bin' / 'python'
     code = ('import rclpy, importlib.metadata as md, fst_ros; print(rclpy.__file__); '
             'print(sum(d.metadata["Name"].startswith("ros-") for d in md.distributions('
-            'path=[p for p in __import__("sys").path if p.startswith(__import__("sys").prefix)])))')
+            'path=[p for p in __import__("sys").path '
+            'if p.startswith(__import__("sys").prefix)])))')
     out = subprocess.run([str(vpy), '-c', code], env=env, capture_output=True, text=True,
                          check=True).stdout.split()
     assert out[0].startswith(ros_site), 'rclpy must come from the sourced install'

@@ -1,5 +1,4 @@
 """The ament_python layout: colcon builds the package and `ros2 run` finds its executables."""
-import os
 import shutil
 import subprocess
 import sys

@@ -49,8 +49,8 @@ import yaml
 from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message,
-                          MessageIndex, Metadata, MetadataIndex, Schema, Statistics,
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, MessageIndex,
+                          Metadata, MetadataIndex, Schema, Statistics,
                           SummaryOffset)
 
 from fst_ros import __version__

@@ -34,6 +34,8 @@ TOPICS = {
     'displacement': ('rail_displacement', m.DISPLACEMENT_TYPE, 'out'),
     'diagnostics': ('/diagnostics', m.DIAGNOSTICS_TYPE, 'out'),
 }
+
+
 def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
     text = f'{desc} [{unit}]' if unit and unit != '-' else desc
     if choices:

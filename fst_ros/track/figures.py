@@ -60,9 +60,11 @@ def harmonic_load_histories(track, speed_kmh=FIG4_SPEED_KMH, freqs_hz=FIG4_FREQS
 
 def main(args=None):
     """Write fig2/fig4 CSV and PNG files; returns the exit code."""
-    parser = argparse.ArgumentParser(prog='fst-track-figures', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog='fst-track-figures',
+                                     description=__doc__.split('\n')[0])
     parser.add_argument('--out', default='out/track_figures', help='output directory')
-    parser.add_argument('--track', help='track parameter YAML (default: config/track_reference.yaml)')
+    parser.add_argument('--track',
+                        help='track parameter YAML (default: config/track_reference.yaml)')
     parser.add_argument('--points', type=int, default=1201,
                         help='load positions over the two slabs of Fig. 4 (default 1201)')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')

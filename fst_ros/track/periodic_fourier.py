@@ -94,7 +94,8 @@ def solve_nodes(track, xi, omega0, speed, harmonics):
     coef = None
     if n_waves(track) == 8 and not track.continuous:
         coef = _fit_free_waves(track, xi, lam, u, kappa, part[:, 1, :])
-    return _NodeSolution(xi=xi, n=np.asarray(harmonics, dtype=int), kappa=kappa, lam=lam, u=u, coef=coef, part=part)
+    return _NodeSolution(xi=xi, n=np.asarray(harmonics, dtype=int), kappa=kappa, lam=lam,
+                         u=u, coef=coef, part=part)
 
 
 def _fit_free_waves(track, xi, lam, u, kappa, p_slab):

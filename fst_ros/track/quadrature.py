@@ -1,4 +1,4 @@
-"""Globally adaptive Gauss-Kronrod (7/15) quadrature of vector-valued integrands over the real line.
+"""Globally adaptive Gauss-Kronrod (7/15) quadrature of vector-valued integrands on the real line.
 
 The integrand is evaluated on whole batches of panels at once and returns the Kronrod and Gauss
 weighted sums of every output itself (so an integrand that is a sum of matrix products can

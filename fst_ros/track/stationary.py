@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from fst_ros.track.waves import n_waves, wave_reference, wave_roots
+from fst_ros.track.waves import wave_reference, wave_roots
 
 _MAX_DOUBLINGS = 80
 
@@ -241,9 +241,9 @@ class StationaryModel:
         A, B, C, D = unit_stiffness(t, self.omega)
         T_R = -np.linalg.solve(D + self.Z_R, C)          # q_{m+1} = T_R q_m, m >= 1
         T_L = -np.linalg.solve(A + self.Z_L, B)          # q_{m-1} = T_L q_m, m <= 0
-        I = np.eye(len(q0))
-        sum_R = np.linalg.solve(I - T_R, qL)             # sum over m >= 1 of q_m
-        sum_L = np.linalg.solve(I - T_L, q0)             # sum over m <= 0 of q_m
+        eye = np.eye(len(q0))
+        sum_R = np.linalg.solve(eye - T_R, qL)             # sum over m >= 1 of q_m
+        sum_L = np.linalg.solve(eye - T_L, q0)             # sum over m <= 0 of q_m
         R = self._unit_integral_map()                    # integrals = R @ [q_left; q_right]
         right = R @ np.concatenate([sum_R, T_R @ sum_R])
         left = R @ np.concatenate([T_L @ sum_L, sum_L])
@@ -258,7 +258,7 @@ class StationaryModel:
     def _mean_weights(self, a, b):
         """int_a^b exp(lam (x - xref)) dx for every wave (m)."""
         lam, xref = self.lam, self.xref
-        return np.array([_int_exp(l, a - xr, b - xr) for l, xr in zip(lam, xref)])
+        return np.array([_int_exp(lj, a - xr, b - xr) for lj, xr in zip(lam, xref)])
 
     def _unit_integrals_waves(self, amp):
         w = self._mean_weights(0.0, self.track.L)

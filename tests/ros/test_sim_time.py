@@ -23,7 +23,8 @@ def test_sim_time_drives_diagnostics_and_recording(ros, small_table_file, tmp_pa
     from fst_ros.ros.predictor import PredictorNode
     bag = tmp_path / 'sim'
     node = ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
-        Parameter('use_sim_time', value=True), Parameter('table_file', value=str(small_table_file)),
+        Parameter('use_sim_time', value=True),
+        Parameter('table_file', value=str(small_table_file)),
         Parameter('record_bag', value=str(bag)), Parameter('diagnostics_period_s', value=0.5)]))
     diags = ros.collect(DiagnosticArray, '/diagnostics')
     forces = ros.collect(WrenchStamped, 'contact_force')
