@@ -81,10 +81,7 @@ class ParamSet:
     def from_yaml(cls, path):
         """Load the ``yaml_key`` section of a YAML file."""
         path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ParameterError(f'{path}: cannot read parameters: {exc}') from None
+        doc = read_yaml(path, 'parameters')
         if not isinstance(doc, dict) or cls.yaml_key not in doc:
             raise ParameterError(f'{path}: no top-level "{cls.yaml_key}:" section')
         return cls.from_dict(doc[cls.yaml_key], source=str(path))
@@ -148,6 +145,14 @@ def _check(owner, f, value):
     if hi is not None and value > hi:
         raise ParameterError(f'{name} must be <= {hi} {meta["unit"]}, got {value}')
     return value
+
+
+def read_yaml(path, what):
+    """The parsed YAML document at path; ParameterError naming ``what`` if unreadable."""
+    try:
+        return yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParameterError(f'{path}: cannot read the {what}: {exc}') from None
 
 
 def config_dirs():

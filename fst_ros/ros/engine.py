@@ -14,9 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from fst_ros.paramset import ParameterError
+from fst_ros.paramset import ParameterError, read_yaml
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -62,10 +61,7 @@ class TrackLayout:
     def from_yaml(cls, path):
         """Load ``sections: [{name, start_m, end_m, joint_m (default start_m)}, ...]``."""
         path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ParameterError(f'{path}: cannot read the track layout: {exc}') from None
+        doc = read_yaml(path, 'track layout')
         if not isinstance(doc, dict) or not isinstance(doc.get('sections'), list):
             raise ParameterError(f'{path}: expected a top-level "sections:" list')
         out = []

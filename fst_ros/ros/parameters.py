@@ -13,7 +13,7 @@ import yaml
 
 from fst_ros.paramset import ParameterError, config_path
 from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.params import VehicleParams
+from fst_ros.vehicle.params import VehicleParams, load_track_vehicle
 
 NODE_NAME = 'fst_predictor'
 
@@ -119,11 +119,7 @@ def apply_overrides(track, vehicle, values):
 def physical_from_files(params):
     """(TrackParams, VehicleParams) from params['track_file'] / ['vehicle_file'] or the
     reference files."""
-    track = (TrackParams.from_yaml(params['track_file']) if params.get('track_file')
-             else TrackParams.reference())
-    vehicle = (VehicleParams.from_yaml(params['vehicle_file']) if params.get('vehicle_file')
-               else VehicleParams.reference())
-    return track, vehicle
+    return load_track_vehicle(params.get('track_file'), params.get('vehicle_file'))
 
 
 def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):

@@ -17,11 +17,10 @@ import numpy as np
 from fst_ros.cli.common import out_dir, pyplot, write_csv
 from fst_ros.paramset import ParameterError
 from fst_ros.track import stationary
-from fst_ros.track.params import TrackParams
 from fst_ros.track.sweep import receptance_sweep
 from fst_ros.vehicle.coupling import solve_periodic, truncation_errors
 from fst_ros.vehicle.coupling import vehicle_dynamic_stiffness
-from fst_ros.vehicle.params import VehicleParams
+from fst_ros.vehicle.params import load_track_vehicle
 from fst_ros.vehicle.table import choose_S
 
 
@@ -92,9 +91,7 @@ def main(args=None):
     parser.add_argument('--no-progress', action='store_true')
     opts = parser.parse_args(args)
     try:
-        track = TrackParams.from_yaml(opts.track) if opts.track else TrackParams.reference()
-        vehicle = (VehicleParams.from_yaml(opts.vehicle) if opts.vehicle
-                   else VehicleParams.reference())
+        track, vehicle = load_track_vehicle(opts.track, opts.vehicle)
         zetas = [vehicle.replace(zeta=z).zeta for z in opts.zeta]
     except ParameterError as exc:
         print(f'fst-dmf: {exc}', file=sys.stderr)

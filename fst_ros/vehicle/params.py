@@ -42,3 +42,12 @@ class VehicleParams(ParamSet):
     def sprung_frequency(self):
         """Natural frequency of the sprung mass on the suspension (unsprung mass fixed), Hz."""
         return math.sqrt(self.ku / self.M1) / (2.0 * math.pi)
+
+
+def load_track_vehicle(track_file=None, vehicle_file=None):
+    """(TrackParams, VehicleParams) from YAML files, each defaulting to the reference set."""
+    from fst_ros.track.params import TrackParams
+    track = TrackParams.from_yaml(track_file) if track_file else TrackParams.reference()
+    vehicle = (VehicleParams.from_yaml(vehicle_file) if vehicle_file
+               else VehicleParams.reference())
+    return track, vehicle

@@ -11,8 +11,7 @@ import argparse
 import sys
 
 from fst_ros.paramset import ParameterError
-from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.params import VehicleParams
+from fst_ros.vehicle.params import load_track_vehicle
 from fst_ros.vehicle.table import HarmonicTable, TableError, build_table, cached_table_path
 from fst_ros.vehicle.table import speed_grid
 
@@ -62,9 +61,7 @@ def main(args=None):
     parser.add_argument('--no-progress', action='store_true')
     opts = parser.parse_args(args)
     try:
-        track = TrackParams.from_yaml(opts.track) if opts.track else TrackParams.reference()
-        vehicle = (VehicleParams.from_yaml(opts.vehicle) if opts.vehicle
-                   else VehicleParams.reference())
+        track, vehicle = load_track_vehicle(opts.track, opts.vehicle)
         speeds = speed_grid(opts.max_kmh / 3.6, opts.step_kmh / 3.6)
     except (ParameterError, ValueError) as exc:
         print(f'fst-precompute: {exc}', file=sys.stderr)
