@@ -255,3 +255,22 @@ def test_odometry_input_and_topic_remapping(ros, small_table_file):
         time.sleep(0.005)
     assert ros.wait_for(lambda: len(forces) == len(samples))
     assert [-f.wrench.force.z for f in forces] == [r.force for r in ref]
+
+
+def test_sigterm_closes_the_bag_cleanly(ros_domain_id, small_table_file, tmp_path):
+    from fst_ros.ros.bagio import BagReader
+    bag = tmp_path / 'term'
+    proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
+                             f'record_bag:={bag}', 'diagnostics_period_s:=0.2')
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not (bag / 'metadata.yaml').exists():
+            time.sleep(0.1)
+        time.sleep(1.0)                      # a few /diagnostics messages
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    reader = BagReader(bag)
+    assert reader.recovered.complete                      # summary and footer written
+    assert {t.name: t.message_count for t in reader.topics()}['/diagnostics'] >= 3
