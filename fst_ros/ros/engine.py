@@ -379,6 +379,11 @@ class PredictorEngine:
                 values)
 
     def _table_status(self):
+        if getattr(self, '_table_status_cache', None) is None:   # static: build it once
+            self._table_status_cache = self._build_table_status()
+        return self._table_status_cache
+
+    def _build_table_status(self):
         t = self.table
         values = [('digest', t.digest()), ('path', self.table_path), ('S', str(t.S)),
                   ('speeds', str(t.speeds.size)),
@@ -389,9 +394,12 @@ class PredictorEngine:
         return ('fst_ros predictor: table', OK, t.describe(), values)
 
     def _performance_status(self):
-        lat = np.array(self.latencies) if self.latencies else np.zeros(1)
         st = self.solver.state
-        values = [('latency_median_us', f'{np.median(lat) * 1e6:.1f}'),
-                  ('latency_p99_us', f'{np.percentile(lat, 99) * 1e6:.1f}'),
+        if self.latencies:
+            lat = np.array(self.latencies)
+            med, p99 = f'{np.median(lat) * 1e6:.1f}', f'{np.percentile(lat, 99) * 1e6:.1f}'
+        else:                                   # offline replay: nothing measured
+            med = p99 = 'n/a'
+        values = [('latency_median_us', med), ('latency_p99_us', p99),
                   ('solves', str(st.n_solves)), ('factorisations', str(st.n_factorisations))]
         return ('fst_ros predictor: performance', OK, 'solve latency', values)
