@@ -183,7 +183,9 @@ class PredictorEngine:
         self.weight = table.vehicle.weight
         self.speed_in = InputMonitor('speed')
         self.position_in = InputMonitor('position')
-        self.speed = None            # (stamp, value) of the latest valid speed
+        # recent valid speeds (stamp, m/s) in stamp order: each position uses the latest one
+        # sampled at or before it, whatever order the two topics arrived in
+        self.speeds = deque(maxlen=64)
         self.last_position = None    # (stamp, chainage) of the latest valid position
         self.latencies = deque(maxlen=2000)
         self.totals = dict(outputs=0, no_speed=0, stale_speed=0, jumps=0, backwards=0,
@@ -221,7 +223,7 @@ class PredictorEngine:
             mon.invalid += 1
             return None
         if mon.accept(stamp, recv):
-            self.speed = (stamp, float(value))
+            self.speeds.append((stamp, float(value)))
         return None
 
     def on_position(self, stamp, frame, chainage, recv):
@@ -233,16 +235,24 @@ class PredictorEngine:
             mon.invalid += 1
             return None
         in_order = mon.accept(stamp, recv)
-        if self.speed is None:
+        if not self.speeds:
             self._count('no_speed')
             return None
-        speed_stamp, speed = self.speed
+        speed_stamp, speed = self.speed_at(stamp)
         if abs(stamp - speed_stamp) > self.config.stale_timeout_s * NS:
             self._count('stale_speed')
         if in_order:
             self._check_motion(stamp, chainage, speed)
             self.last_position = (stamp, chainage)
         return self._predict(stamp, chainage, speed, in_order)
+
+    def speed_at(self, stamp):
+        """(stamp, speed m/s) of the latest valid speed sampled at or before ``stamp`` (ns);
+        the oldest one kept if all are newer."""
+        for sample in reversed(self.speeds):
+            if sample[0] <= stamp:
+                return sample
+        return self.speeds[0]
 
     def on_odometry(self, stamp, frame, chainage, speed, recv):
         """A combined sample (chainage m, speed m/s); returns an Output or None."""

@@ -77,7 +77,8 @@ def _publish_run(ros, samples, spacing=0.004):
 def test_node_in_process_matches_the_core(ros, small_table_file, tmp_path):
     from fst_ros.ros.predictor import PredictorNode
     node = ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
-        Parameter('table_file', value=str(small_table_file))]))
+        Parameter('table_file', value=str(small_table_file)),
+        Parameter('input_reliability', value='reliable')]))   # exact equality: lose nothing
     forces = ros.collect(WrenchStamped, 'contact_force')
     disps = ros.collect(PointStamped, 'rail_displacement')
     samples = _run()
@@ -167,7 +168,7 @@ def test_installed_executable_publishes_records_and_stops_cleanly(ros, ros_domai
                                                                   small_table_file, tmp_path):
     bag = tmp_path / 'rec'
     proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
-                             f'record_bag:={bag}')
+                             f'record_bag:={bag}', 'input_reliability:=reliable')
     try:
         forces = ros.collect(WrenchStamped, 'contact_force')
         samples = _run(n=30)
@@ -197,7 +198,7 @@ def test_killed_node_leaves_a_recoverable_bag(ros, ros_domain_id, small_table_fi
     from fst_ros.ros.bagio import BagReader, recover
     bag = tmp_path / 'killed'
     proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
-                             f'record_bag:={bag}')
+                             f'record_bag:={bag}', 'input_reliability:=reliable')
     try:
         forces = ros.collect(WrenchStamped, 'contact_force')
         samples = _run(n=60, dt=0.05)
@@ -236,7 +237,8 @@ def test_odometry_input_and_topic_remapping(ros, small_table_file):
                                                      '-r', 'contact_force:=/train/force'],
                           parameter_overrides=[
                               Parameter('table_file', value=str(small_table_file)),
-                              Parameter('input_mode', value='odometry')]))
+                              Parameter('input_mode', value='odometry'),
+                              Parameter('input_reliability', value='reliable')]))
     forces = ros.collect(WrenchStamped, '/train/force')
     pub = ros.client.create_publisher(Odometry, '/train/odom', 10)
     assert ros.wait_for(lambda: pub.get_subscription_count() and

@@ -163,7 +163,7 @@ def test_live_node_fed_the_bag_matches_the_replay(name, rate, until, tmp_path,
     rec = tmp_path / 'live'
     args = [str(exe), '--ros-args', '-p', 'use_sim_time:=true', '-p', f'record_bag:={rec}',
             '-p', f'table_file:={small_table_file}', '-p', f'layout_file:={params["layout_file"]}',
-            '-p', f'input_mode:={params["input_mode"]}']
+            '-p', f'input_mode:={params["input_mode"]}', '-p', 'input_reliability:=reliable']
     node = subprocess.Popen(args, env=_env(ros_domain_id), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
