@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from fst_ros.paramset import ParameterError, read_yaml
+from fst_ros.ros import cdr
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -206,9 +207,18 @@ class PredictorEngine:
         self.totals[key] += 1
         self.window[key] += 1
 
-    def reject(self, kind):
-        """Count an undecodable message on input ``kind`` ('speed' or 'position')."""
-        (self.speed_in if kind == 'speed' else self.position_in).invalid += 1
+    def feed(self, kind, data, recv):
+        """Decode a serialized input of ``kind`` ('speed', 'position' or 'odometry') and process
+        it; returns an Output or None. Undecodable bytes are counted as invalid input."""
+        try:
+            if kind == 'speed':
+                return self.on_speed(*cdr.read_twist_stamped(data), recv)
+            if kind == 'position':
+                return self.on_position(*cdr.read_point_stamped(data), recv)
+            return self.on_odometry(*cdr.read_odometry(data), recv)
+        except cdr.CdrError:
+            (self.speed_in if kind == 'speed' else self.position_in).invalid += 1
+            return None
 
     def on_speed(self, stamp, frame, value, recv):
         """A speed sample (m/s along increasing chainage). Returns None (no output)."""

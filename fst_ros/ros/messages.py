@@ -7,13 +7,7 @@ from __future__ import annotations
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
-from nav_msgs.msg import Odometry
-
 from fst_ros.ros import cdr
-
-NS = 1_000_000_000
 
 SPEED_TYPE = 'geometry_msgs/msg/TwistStamped'
 POSITION_TYPE = 'geometry_msgs/msg/PointStamped'
@@ -21,29 +15,6 @@ ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
 FORCE_TYPE = 'geometry_msgs/msg/WrenchStamped'
 DISPLACEMENT_TYPE = 'geometry_msgs/msg/PointStamped'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
-
-MSG_CLASSES = {SPEED_TYPE: TwistStamped, POSITION_TYPE: PointStamped, ODOMETRY_TYPE: Odometry,
-               FORCE_TYPE: WrenchStamped, DIAGNOSTICS_TYPE: DiagnosticArray}
-
-
-def set_stamp(header, ns):
-    """Write integer nanoseconds into a header stamp (sec, nanosec)."""
-    header.stamp.sec, header.stamp.nanosec = divmod(int(ns), NS)
-
-
-def read_speed(raw):
-    """(stamp ns, frame_id, speed m/s along increasing chainage) of a serialized TwistStamped."""
-    return cdr.read_twist_stamped(raw)
-
-
-def read_position(raw):
-    """(stamp ns, frame_id, chainage m) of a serialized PointStamped."""
-    return cdr.read_point_stamped(raw)
-
-
-def read_odometry(raw):
-    """(stamp ns, frame_id, chainage m, speed m/s) of a serialized Odometry."""
-    return cdr.read_odometry(raw)
 
 
 def output_payloads(out, frame_id):

@@ -12,13 +12,15 @@ import sys
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from fst_ros.paramset import ParameterError
 from fst_ros.ros import messages as m
-from fst_ros.ros.cdr import CdrError
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
 from fst_ros.ros.engine import PredictorEngine, engine_config
 from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, load_table, node_parameters,
@@ -60,22 +62,22 @@ class PredictorNode(Node):
         self.engine = PredictorEngine(self.table, engine_config(self.p),
                                       table_path=self.table_path)
         self.frame = self.p['track_frame']
-        self.pub_force = self.create_publisher(m.WrenchStamped, TOPICS['force'][0], OUTPUT_QOS)
-        self.pub_disp = self.create_publisher(m.PointStamped, TOPICS['displacement'][0],
+        self.pub_force = self.create_publisher(WrenchStamped, TOPICS['force'][0], OUTPUT_QOS)
+        self.pub_disp = self.create_publisher(PointStamped, TOPICS['displacement'][0],
                                               OUTPUT_QOS)
-        self.pub_diag = self.create_publisher(m.DiagnosticArray, TOPICS['diagnostics'][0],
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS['diagnostics'][0],
                                               OUTPUT_QOS)
         qos = input_qos(self.p['input_reliability'])
         self.bag = None
         if self.p['record_bag']:
             self._open_bag(qos)
         if self.p['input_mode'] == 'odometry':
-            self.create_subscription(m.Odometry, TOPICS['odometry'][0], self._on_odometry, qos,
+            self.create_subscription(Odometry, TOPICS['odometry'][0], self._on_odometry, qos,
                                      raw=True)
         else:
-            self.create_subscription(m.TwistStamped, TOPICS['speed'][0], self._on_speed, qos,
+            self.create_subscription(TwistStamped, TOPICS['speed'][0], self._on_speed, qos,
                                      raw=True)
-            self.create_subscription(m.PointStamped, TOPICS['position'][0], self._on_position,
+            self.create_subscription(PointStamped, TOPICS['position'][0], self._on_position,
                                      qos, raw=True)
         self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics)
         if self.bag is not None:
@@ -139,38 +141,23 @@ class PredictorNode(Node):
                        publish_time if publish_time else log_time)
 
     def _on_speed(self, raw, info):
-        recv = self._now()
-        self._record('speed', raw, recv, info.get('source_timestamp'))
-        try:
-            self.engine.on_speed(*m.read_speed(raw), recv)
-        except CdrError:
-            self.engine.reject('speed')
+        self._on_input('speed', raw, info)
 
     def _on_position(self, raw, info):
-        recv = self._now()
-        self._record('position', raw, recv, info.get('source_timestamp'))
-        t0 = time.perf_counter()
-        try:
-            out = self.engine.on_position(*m.read_position(raw), recv)
-        except CdrError:
-            self.engine.reject('position')
-            return
-        self._publish(out, t0)
+        self._on_input('position', raw, info)
 
     def _on_odometry(self, raw, info):
+        self._on_input('odometry', raw, info)
+
+    def _on_input(self, kind, raw, info):
         recv = self._now()
-        self._record('odometry', raw, recv, info.get('source_timestamp'))
+        self._record(kind, raw, recv, info.get('source_timestamp'))
         t0 = time.perf_counter()
-        try:
-            out = self.engine.on_odometry(*m.read_odometry(raw), recv)
-        except CdrError:
-            self.engine.reject('position')
-            return
-        self._publish(out, t0)
+        out = self.engine.feed(kind, raw, recv)
+        if out is not None:
+            self._publish(out, t0)
 
     def _publish(self, out, t0):
-        if out is None:
-            return
         force, disp = m.output_payloads(out, self.frame)
         self.pub_force.publish(force)
         self.pub_disp.publish(disp)

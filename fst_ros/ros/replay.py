@@ -28,7 +28,6 @@ import numpy as np
 from fst_ros.paramset import ParameterError
 from fst_ros.ros import messages as m
 from fst_ros.ros.bagio import BagError, BagReader, BagWriter
-from fst_ros.ros.cdr import CdrError
 from fst_ros.ros.engine import PredictorEngine, engine_config
 from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, load_table, node_defaults,
                                     physical_from_files)
@@ -113,7 +112,7 @@ def replay(bag, out, params, *, progress=None, log=print):
         done = 0
         first = last = None
         t_start = time.perf_counter()
-        handlers = {'/speed': _speed, '/position': _position, '/odom': _odometry}
+        kinds = {'/speed': 'speed', '/position': 'position', '/odom': 'odometry'}
         for msg in reader.messages(list(wanted)):
             recv = msg.log_time_ns
             if next_diag is None:
@@ -124,7 +123,7 @@ def replay(bag, out, params, *, progress=None, log=print):
                 _diagnostics(writer, engine, next_diag, table)
                 next_diag += period
             writer.write(msg.topic, msg.data, recv, msg.publish_time_ns)
-            out_pred = handlers[msg.topic](engine, msg.data, recv)
+            out_pred = engine.feed(kinds[msg.topic], msg.data, recv)
             if out_pred is not None:
                 force, disp = m.output_payloads(out_pred, frame)
                 writer.write('/contact_force', force, recv)
@@ -146,27 +145,6 @@ def replay(bag, out, params, *, progress=None, log=print):
                                       wrong_frame=mon.wrong_frame)
                        for mon in (engine.speed_in, engine.position_in)}
     return result
-
-
-def _speed(engine, data, recv):
-    try:
-        return engine.on_speed(*m.read_speed(data), recv)
-    except CdrError:
-        engine.reject('speed')
-
-
-def _position(engine, data, recv):
-    try:
-        return engine.on_position(*m.read_position(data), recv)
-    except CdrError:
-        engine.reject('position')
-
-
-def _odometry(engine, data, recv):
-    try:
-        return engine.on_odometry(*m.read_odometry(data), recv)
-    except CdrError:
-        engine.reject('position')
 
 
 def _diagnostics(writer, engine, now, table):
