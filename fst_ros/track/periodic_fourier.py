@@ -389,9 +389,3 @@ def harmonic_receptance(track, speed, S, *, omega0=0.0, outputs=(('rail', 0.0),)
 
     return _integrate(track, speed, float(omega0), harmonics, S, settings, projections,
                       progress=progress)
-
-
-def slab_period_harmonics(values, axis=-1):
-    """Fourier coefficients c_q (same unit) of samples over one period, q = -N/2..N/2-1."""
-    n = values.shape[axis]
-    return np.fft.fftshift(np.fft.fft(values, axis=axis) / n, axes=axis)

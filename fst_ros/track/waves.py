@@ -90,22 +90,3 @@ def wave_reference(lam, length):
 def scaled_wave(lam, x, x_ref):
     """Values exp(lam (x - x_ref)) of scaled waves, broadcast over lam, x and x_ref."""
     return np.exp(lam * (x - x_ref))
-
-
-def phi1(z):
-    """(exp(z) - 1) / z for complex z, exact near z = 0 (dimensionless)."""
-    z = np.asarray(z, dtype=complex)
-    small = np.abs(z) < 1e-8
-    safe = np.where(small, 1.0, z)
-    return np.where(small, 1.0 + 0.5 * z, np.expm1(safe) / safe)
-
-
-def scaled_wave_mean(lam, gamma, length):
-    """Mean over [0, length] of exp(lam (x - x_ref)) exp(i gamma x), x_ref from wave_reference.
-
-    Broadcasts lam (1/m) against gamma (1/m); returns a dimensionless complex array.
-    """
-    z = (lam + 1j * gamma) * length
-    grow = lam.real > 0.0
-    # a growing wave is integrated from the right end: never exponentiate Re > 0
-    return np.where(grow, np.exp(1j * gamma * length), 1.0) * phi1(np.where(grow, -z, z))

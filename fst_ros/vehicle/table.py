@@ -25,7 +25,7 @@ from fst_ros import __version__
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings, harmonic_receptance
 from fst_ros.track.sweep import receptance_sweep
-from fst_ros.vehicle.coupling import central_block, solve_periodic, truncation_errors
+from fst_ros.vehicle.coupling import solve_periodic, truncation_errors
 from fst_ros.vehicle.params import VehicleParams
 
 FORMAT_VERSION = 1
@@ -388,6 +388,6 @@ def direct_receptance(table, speed, settings=None):
     return harmonic_receptance(table.track, speed, table.S, settings=settings).value[0]
 
 
-__all__ = ['FORMAT_VERSION', 'HarmonicTable', 'TableError', 'build_table', 'central_block',
+__all__ = ['FORMAT_VERSION', 'HarmonicTable', 'TableError', 'build_table',
            'choose_S', 'direct_receptance', 'hermite_tangents', 'interpolation_check',
            'speed_grid']
