@@ -205,24 +205,23 @@ def slab_shape(mesh, x):
     return mesh.elem_slab[e], elements.hermite_shape(xi, mesh.h)
 
 
-def rail_displacement(mesh, q, x):
-    """Rail displacement [m] (positive downward) at positions ``x`` [m] for DOF vector q."""
+def _interpolate(shape, mesh, q, x):
     x = np.atleast_1d(np.asarray(x, dtype=float))
     out = np.empty_like(x)
     for k, xk in enumerate(x):
-        idx, n = rail_shape(mesh, xk)
+        idx, n = shape(mesh, xk)
         out[k] = n @ q[idx]
     return out
+
+
+def rail_displacement(mesh, q, x):
+    """Rail displacement [m] (positive downward) at positions ``x`` [m] for DOF vector q."""
+    return _interpolate(rail_shape, mesh, q, x)
 
 
 def slab_displacement(mesh, q, x):
     """Slab displacement [m] (positive downward) at positions ``x`` [m] for DOF vector q."""
-    x = np.atleast_1d(np.asarray(x, dtype=float))
-    out = np.empty_like(x)
-    for k, xk in enumerate(x):
-        idx, n = slab_shape(mesh, xk)
-        out[k] = n @ q[idx]
-    return out
+    return _interpolate(slab_shape, mesh, q, x)
 
 
 def point_load(mesh, x, load):
