@@ -8,9 +8,21 @@ speed, and the measured error of interpolating H between grid speeds (against di
 off-grid speeds). Files are ``.npz`` (numpy zip, CRC-checked members, no pickles); loading
 refuses another format version, a digest mismatch with the expected parameters, a
 non-monotonic speed grid, or a truncated/corrupt file, with a clear :class:`TableError`.
+
+**Provenance and the cache.** A table records in its ``meta`` the fst_ros version that built it
+(``fst_ros_version``), every field of the :class:`QuadratureSettings` of its receptances
+(``quadrature``), its interpolation checks (``check_every``) and the cache key of the request
+(``table_key``). The cache key (:func:`table_key`, the name of the file under
+:func:`cache_dir`) covers all of these, the parameters, the grid, S (or 'auto' and the
+tolerance) and the file format, so a new fst_ros version or other quadrature settings never
+reuse a cached table: :func:`fst_ros.vehicle.precompute.get_or_build` builds a new one, and
+rebuilds a cached file whose recorded key is not the requested one. A table file named by the
+user is loaded as it is: a version other than the running one is not refused, only reported
+(:meth:`HarmonicTable.describe`), since the file is the user's to keep or rebuild.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -21,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fst_ros import __version__
+import fst_ros
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings, harmonic_receptance
 from fst_ros.track.sweep import receptance_sweep
@@ -29,6 +41,12 @@ from fst_ros.vehicle.coupling import solve_periodic, truncation_errors
 from fst_ros.vehicle.params import VehicleParams
 
 FORMAT_VERSION = 1
+DEFAULT_CHECK_EVERY = 4      #: default spacing (in grid intervals) of the interpolation checks
+
+
+def running_version():
+    """Version of the running fst_ros (``fst_ros.__version__``)."""
+    return fst_ros.__version__
 
 
 class TableError(ValueError):
@@ -95,6 +113,11 @@ class HarmonicTable:
         return (self.H.shape[1] - 1) // 2
 
     @property
+    def fst_ros_version(self):
+        """fst_ros version that built the table (None if not recorded)."""
+        return self.meta.get('fst_ros_version')
+
+    @property
     def max_speed(self):
         """Highest grid speed (m/s)."""
         return float(self.speeds[-1])
@@ -113,11 +136,16 @@ class HarmonicTable:
         return self.__dict__['_digest']
 
     def describe(self):
-        """One-line human description: grid, S, digest prefix, stated errors."""
-        return (f'H table {self.digest()[:12]}: {self.speeds.size} speeds 0-'
+        """One-line human description: grid, S, digest prefix, stated errors, and the fst_ros
+        version that built it when that is not the running one."""
+        text = (f'H table {self.digest()[:12]}: {self.speeds.size} speeds 0-'
                 f'{self.max_speed * 3.6:.1f} km/h, S={self.S}, truncation <= '
                 f'{self.truncation_errors.max():.1e} W, interpolation <= '
                 f'{self.interpolation_error:.1e} W')
+        if self.fst_ros_version is not None and self.fst_ros_version != running_version():
+            text += (f' (built by fst_ros {self.fst_ros_version}, running '
+                     f'{running_version()})')
+        return text
 
     # -- interpolation ----------------------------------------------------------------------
     def bracket(self, speed):
@@ -164,7 +192,8 @@ class HarmonicTable:
         """Write the table to ``path`` (.npz); returns the path."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        header = dict(format_version=FORMAT_VERSION, fst_ros_version=__version__,
+        header = dict(format_version=FORMAT_VERSION,
+                      fst_ros_version=self.fst_ros_version or running_version(),
                       track=self.track.to_dict(), vehicle=self.vehicle.to_dict(),
                       track_digest=self.track.digest(), vehicle_digest=self.vehicle.digest(),
                       S=self.S, interpolation_error=self.interpolation_error,
@@ -225,6 +254,8 @@ class HarmonicTable:
                         meta=header.get('meta', {}))
         except TableError as exc:
             raise TableError(f'{path}: {exc}') from None
+        if header.get('fst_ros_version') is not None:
+            table.meta['fst_ros_version'] = header['fst_ros_version']
         table.verify(track, vehicle)
         return table
 
@@ -309,8 +340,8 @@ def interpolation_check(table, check_speeds, H_direct):
     return ferr, yerr
 
 
-def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4, check_every=4,
-                settings=None, workers=None, progress=None):
+def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
+                check_every=DEFAULT_CHECK_EVERY, settings=None, workers=None, progress=None):
     """Compute a :class:`HarmonicTable` on the speed grid ``speeds`` (m/s, from 0).
 
     ``S='auto'`` picks the smallest S meeting ``tol`` (force truncation error / W) by
@@ -322,6 +353,7 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4, check_every=4,
     speeds = np.asarray(speeds, dtype=float)
     _check_grid(speeds)
     settings = settings or QuadratureSettings()
+    key = table_key(track, vehicle, speeds, S, tol, settings=settings, check_every=check_every)
     auto = S == 'auto'
     if auto:
         S, s_report = choose_S(track, vehicle, speeds, tol, settings=settings, workers=workers)
@@ -350,7 +382,8 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4, check_every=4,
                                                                    * 3.6)))
         S = S + max(2, S // 4)
     meta = dict(created_unix=time.time(), build_seconds=None, tol=tol, s_selection=s_report,
-                quadrature_rtol=settings.rtol, check_every=int(check_every))
+                fst_ros_version=running_version(), quadrature=dataclasses.asdict(settings),
+                check_every=int(check_every), table_key=key)
     table = HarmonicTable(speeds=speeds, H=Hg, track=track, vehicle=vehicle,
                           quadrature_errors=qerr[:speeds.size], truncation_errors=trunc,
                           interpolation_error=0.0, interpolation_displacement_error=0.0,
@@ -362,11 +395,21 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4, check_every=4,
     return table
 
 
-def table_key(track, vehicle, speeds, S, tol):
-    """Cache key (hex) of a table request: parameters, grid, S (or 'auto' + tol), format."""
-    h = hashlib.sha256()
-    for part in (track.digest(), vehicle.digest(), str(FORMAT_VERSION), str(S), repr(tol)):
-        h.update(part.encode())
+def table_key(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
+              check_every=DEFAULT_CHECK_EVERY):
+    """Cache key (SHA-256 hex) of a table request: everything that changes the table's content.
+
+    That is the track and vehicle parameters, the speed grid (m/s), S (or 'auto' and the
+    force tolerance ``tol``, a fraction of (M1+M2) g), every field of the quadrature
+    ``settings`` (default :class:`QuadratureSettings`), the interpolation checks
+    ``check_every``, the file format and the running fst_ros version.
+    """
+    settings = settings or QuadratureSettings()
+    request = dict(format_version=FORMAT_VERSION, fst_ros_version=running_version(),
+                   track=track.digest(), vehicle=vehicle.digest(), S=str(S), tol=repr(tol),
+                   quadrature={k: repr(v) for k, v in dataclasses.asdict(settings).items()},
+                   check_every=int(check_every))
+    h = hashlib.sha256(json.dumps(request, sort_keys=True).encode())
     h.update(np.ascontiguousarray(np.asarray(speeds, dtype=float)).tobytes())
     return h.hexdigest()
 
@@ -378,9 +421,14 @@ def cache_dir():
     return Path(base) if base else Path.home() / '.cache' / 'fst_ros' / 'tables'
 
 
-def cached_table_path(track, vehicle, speeds, S='auto', tol=1e-4):
-    """Path where the table for this request is cached (it may not exist yet)."""
-    return cache_dir() / f'h_{table_key(track, vehicle, speeds, S, tol)[:20]}.npz'
+def cached_table_path(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
+                      check_every=DEFAULT_CHECK_EVERY):
+    """Path where the table for this request is cached (it may not exist yet).
+
+    The name is a prefix of :func:`table_key` (same arguments).
+    """
+    key = table_key(track, vehicle, speeds, S, tol, settings=settings, check_every=check_every)
+    return cache_dir() / f'h_{key[:20]}.npz'
 
 
 def direct_receptance(table, speed, settings=None):
@@ -388,6 +436,7 @@ def direct_receptance(table, speed, settings=None):
     return harmonic_receptance(table.track, speed, table.S, settings=settings).value[0]
 
 
-__all__ = ['FORMAT_VERSION', 'HarmonicTable', 'TableError', 'build_table',
-           'choose_S', 'direct_receptance', 'hermite_tangents', 'interpolation_check',
-           'speed_grid']
+__all__ = ['DEFAULT_CHECK_EVERY', 'FORMAT_VERSION', 'HarmonicTable', 'TableError',
+           'build_table', 'cache_dir', 'cached_table_path', 'choose_S', 'direct_receptance',
+           'hermite_tangents', 'interpolation_check', 'running_version', 'speed_grid',
+           'table_key']
