@@ -1,9 +1,21 @@
-"""Harmonic receptance matrices over many speeds, in parallel over processes, with progress."""
+"""Harmonic receptance matrices over many speeds, in parallel over processes, with progress.
+
+Worker processes are started by a *forkserver*: a fresh, single-threaded Python process, started
+once per session with the modules the workers need already imported, that forks the workers.
+The calling process itself is never forked, so this is safe inside a ROS node, whose DDS
+threads (and the BLAS thread pools) are native threads that :func:`threading.active_count`
+does not see and that a fork would copy in an unknown state. The forkserver's only threads are
+BLAS pools, which OpenBLAS shuts down around a fork. As with 'spawn', each worker imports the
+main script (not as ``__main__``): a script that sweeps with several workers must keep its
+top-level work under ``if __name__ == '__main__':``; without it the workers die and the sweep
+raises RuntimeError (it does not hang).
+"""
 from __future__ import annotations
 
 import multiprocessing
 import os
-import threading
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -25,19 +37,35 @@ def _one(job):
     return res.value, res.rel_error, res.n_nodes, res.converged
 
 
+#: start method of the worker processes (never 'fork': see the module docstring)
+START_METHOD = 'forkserver'
+#: imported once by the forkserver so that each worker starts without imports
+FORKSERVER_PRELOAD = ('numpy', 'threadpoolctl', 'fst_ros.track.params',
+                      'fst_ros.track.periodic_fourier', 'fst_ros.track.sweep')
+
+
+def _context(method):
+    """The multiprocessing context of ``method`` (forkserver: with the preloaded modules)."""
+    ctx = multiprocessing.get_context(method)
+    if method == 'forkserver':
+        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))   # no effect once it runs
+    return ctx
+
+
 def _single_blas_thread():
     """Limit BLAS to one thread in this process: one worker per core, no oversubscription."""
     threadpool_limits(limits=1)
 
 
 def receptance_sweep(track, speeds, S, *, outputs=(('rail', 0.0),), settings=None,
-                     workers=None, progress=None):
+                     workers=None, progress=None, start_method=START_METHOD):
     """H(v) for every speed (m/s): returns (H, rel_errors, n_nodes, converged) arrays.
 
     ``H`` has shape (n_speeds, n_outputs, 2S+1, 2S+1) in m/N (see harmonic_receptance).
-    ``workers`` processes (default: all CPUs; 1 = in this process); ``progress`` is called with
-    the number of finished speeds. Workers are forked when this process runs a single thread,
-    and spawned otherwise (e.g. inside a ROS node, whose DDS threads must not be forked).
+    ``workers`` processes (default: all CPUs; 1 = in this process, no worker processes);
+    ``progress`` is called with the number of finished speeds. ``start_method`` of the worker
+    processes: 'forkserver' (default, safe in a multi-threaded process such as a ROS node) or
+    'spawn'; 'fork' is accepted for benchmarks of single-threaded scripts only.
     """
     speeds = np.asarray(speeds, dtype=float)
     settings = settings or QuadratureSettings()
@@ -51,17 +79,20 @@ def receptance_sweep(track, speeds, S, *, outputs=(('rail', 0.0),), settings=Non
                 if progress:
                     progress(len(results))
     else:
-        method = 'fork' if threading.active_count() == 1 else 'spawn'
-        ctx = multiprocessing.get_context(method)
-        pool = ctx.Pool(min(workers, len(jobs)), initializer=_single_blas_thread)
+        pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=_context(start_method),
+                                   initializer=_single_blas_thread)
         try:
-            for res in pool.imap(_one, jobs):
+            for res in pool.map(_one, jobs):
                 results.append(res)
                 if progress:
                     progress(len(results))
+        except BrokenProcessPool as exc:
+            raise RuntimeError(
+                'a receptance worker process died: killed (out of memory?), or started from a '
+                "script without `if __name__ == '__main__':` around its top-level code (its "
+                'workers import the main script; or use workers=1)') from exc
         finally:
-            pool.terminate()
-            pool.join()
+            pool.shutdown(wait=True, cancel_futures=True)
     H = np.stack([r[0] for r in results])
     return (H, np.array([r[1] for r in results]), np.array([r[2] for r in results]),
             np.array([r[3] for r in results]))
