@@ -35,8 +35,10 @@ def _os_threads():
     return len(os.listdir('/proc/self/task'))
 
 
-def test_never_forks_while_a_native_thread_runs(asked):
+def test_never_forks_while_a_native_thread_runs(asked, monkeypatch):
     """A thread that ``threading`` does not see (as DDS or BLAS threads) must not be forked."""
+    # as in a node's process: no other Python thread (other tests may leave e.g. tqdm's)
+    monkeypatch.setattr(threading, 'active_count', lambda: 1)
     stop = threading.Event()
     started = threading.Event()
 
@@ -48,7 +50,7 @@ def test_never_forks_while_a_native_thread_runs(asked):
     _thread.start_new_thread(native, ())
     try:
         started.wait(5)
-        assert threading.active_count() == 1 and _os_threads() >= 2
+        assert _os_threads() >= 2
         track = TrackParams.reference()
         H, err, nodes, ok = sweep.receptance_sweep(track, SPEEDS, S, workers=2)
     finally:
