@@ -5,7 +5,26 @@ on a strictly increasing speed grid (m/s) starting at 0, together with everythin
 trust it: the track and vehicle parameters and their digests, S and how it was chosen, the
 quadrature error of every H, the estimated truncation error of the contact force at every
 speed, and the measured error of interpolating H between grid speeds (against direct solves at
-off-grid speeds). Files are ``.npz`` (numpy zip, CRC-checked members, no pickles); loading
+off-grid speeds).
+
+**Interpolation and its stated error.** Between grid speeds H is the cubic Hermite interpolant
+with finite-difference tangents: three-point central differences inside the grid and
+second-order three-point one-sided differences at its ends (non-uniform grids allowed). Its
+error inside a grid interval, u = (v - v_i) / h in [0, 1], is to leading order
+``u (1 - u) q(u)`` with q quadratic: the Hermite remainder ~ u^2 (1 - u)^2 h^4 d4H/dv4 plus
+the tangent errors, ~ u (1 - u)^2 and u^2 (1 - u) times h^3 d3H/dv3, so it peaks off the
+midpoint (near u = 0.2 or 0.75), where a midpoint check underestimates it (2.3 times in the
+reference 0-120 km/h, 1 km/h table).
+Every grid interval (``check_every=1``, the default) is therefore checked by direct solves at
+u = 1/4, 1/2, 3/4 (:data:`CHECK_POINTS`); through these and the zeros at u = 0, 1 the quartic
+error model of the contact force (and of the rail displacement) is fitted at every slab phase
+and its maximum over the interval taken. The stated ``interpolation_error`` (|dF| / W,
+W = (M1+M2) g) and ``interpolation_displacement_error`` (|dy| / max|y|) are the largest such
+maxima times :data:`CHECK_MARGIN` = 1.1 (the model's misfit in dense scans of the reference
+table is below 1 %): a bound on the whole grid, not only at the checked speeds. With
+``check_every`` > 1 only every check_every-th interval and the last one are checked.
+
+Files are ``.npz`` (numpy zip, CRC-checked members, no pickles); loading
 refuses another format version, a digest mismatch with the expected parameters, a
 non-monotonic speed grid, or a truncated/corrupt file, with a clear :class:`TableError`.
 
@@ -41,7 +60,13 @@ from fst_ros.vehicle.coupling import solve_periodic, truncation_errors
 from fst_ros.vehicle.params import VehicleParams
 
 FORMAT_VERSION = 1
-DEFAULT_CHECK_EVERY = 4      #: default spacing (in grid intervals) of the interpolation checks
+DEFAULT_CHECK_EVERY = 1      #: default spacing (in grid intervals) of the interpolation checks
+#: positions u in [0, 1] inside a grid interval of the direct interpolation checks
+CHECK_POINTS = (0.25, 0.5, 0.75)
+#: stated interpolation error / maximum of the fitted error model (covers the model's misfit)
+CHECK_MARGIN = 1.1
+#: version of the interpolant (tangents) and of its checks: part of the cache key
+INTERPOLANT_VERSION = 2
 
 
 def running_version():
@@ -63,18 +88,37 @@ def speed_grid(max_speed, step):
 
 
 def hermite_tangents(speeds, H):
-    """dH/dv (m/N per m/s) at the grid speeds by three-point finite differences (non-uniform)."""
+    """dH/dv (m/N per m/s) at the grid speeds by three-point finite differences.
+
+    Parameters
+    ----------
+    speeds : ndarray, shape (n,)
+        Strictly increasing grid speeds, m/s (any spacing).
+    H : ndarray, shape (n, ...)
+        Values at the grid speeds (receptances, m/N).
+
+    Returns
+    -------
+    ndarray, shape of H
+        Second-order accurate derivatives: central three-point differences inside the grid,
+        one-sided three-point differences at both ends (``T_0 = ((2 h0 + h1) d0 - h0 d1) /
+        (h0 + h1)``, h the interval widths, d the divided differences; mirrored at the top).
+        Two speeds: the divided difference; one speed: zero.
+    """
     v = speeds
     T = np.empty_like(H)
     if v.size == 1:
         T[:] = 0.0
         return T
-    d = np.diff(H, axis=0) / np.diff(v)[:, None, None]
-    T[0], T[-1] = d[0], d[-1]
-    if v.size > 2:
-        h0 = np.diff(v)[:-1, None, None]
-        h1 = np.diff(v)[1:, None, None]
-        T[1:-1] = (h1 * d[:-1] + h0 * d[1:]) / (h0 + h1)
+    h = np.diff(v).reshape((-1,) + (1,) * (H.ndim - 1))
+    d = np.diff(H, axis=0) / h
+    if v.size == 2:
+        T[0] = T[1] = d[0]
+        return T
+    h0, h1 = h[:-1], h[1:]
+    T[1:-1] = (h1 * d[:-1] + h0 * d[1:]) / (h0 + h1)
+    T[0] = ((2 * h[0] + h[1]) * d[0] - h[0] * d[1]) / (h[0] + h[1])
+    T[-1] = ((2 * h[-1] + h[-2]) * d[-1] - h[-1] * d[-2]) / (h[-1] + h[-2])
     return T
 
 
@@ -88,9 +132,9 @@ class HarmonicTable:
     vehicle: VehicleParams
     quadrature_errors: np.ndarray      #: relative quadrature error estimate of each H
     truncation_errors: np.ndarray      #: estimated force truncation error / W at each speed
-    interpolation_error: float         #: max measured |dF| / W of interpolated H (off-grid)
-    interpolation_displacement_error: float   #: max |dy| / max|y| of the same checks
-    interpolation_checks: np.ndarray   #: off-grid speeds (m/s) where it was measured
+    interpolation_error: float         #: bound on |dF| / W of interpolated H (module docstring)
+    interpolation_displacement_error: float   #: bound on |dy| / max|y| of the same
+    interpolation_checks: np.ndarray   #: off-grid speeds (m/s) of the direct checks
     meta: dict = field(default_factory=dict)
     tangents: np.ndarray = field(init=False, repr=False)
 
@@ -326,18 +370,94 @@ def _truncation_estimates(vehicle, H, speeds, L):
     return np.array(out)
 
 
-def interpolation_check(table, check_speeds, H_direct):
-    """Max |dF|/W and |dy|/max|y| of online (interpolated H) vs direct solves at given speeds."""
+def _interpolation_deviations(table, speed, H_direct):
+    """Interpolated minus direct contact force / W and rail displacement / max|y| over the slab
+    phase grid at one speed (m/s), H_direct (m/N) computed there without interpolation."""
+    direct = solve_periodic(table.vehicle, H_direct, speed, table.track.L)
+    interp = solve_periodic(table.vehicle, table.receptance(speed), speed, table.track.L)
+    s = direct.phase_grid()
+    y = direct.rail_displacement(s)
+    return ((interp.contact_force(s) - direct.contact_force(s)) / direct.weight,
+            (interp.rail_displacement(s) - y) / np.abs(y).max())
+
+
+def interpolation_check(table, speeds, H_direct):
+    """Max |dF|/W and |dy|/max|y| of online (interpolated H) vs direct solves at given speeds.
+
+    ``speeds`` in m/s, ``H_direct`` the directly computed receptances there (m/N); only these
+    speeds are compared (see :func:`interval_error_bounds` for a bound in between).
+    """
     ferr, yerr = 0.0, 0.0
-    for v, Hd in zip(check_speeds, H_direct):
-        direct = solve_periodic(table.vehicle, Hd, v, table.track.L)
-        interp = solve_periodic(table.vehicle, table.receptance(v), v, table.track.L)
-        s = direct.phase_grid()
-        ferr = max(ferr, float(np.abs(interp.contact_force(s) - direct.contact_force(s)).max()
-                               / direct.weight))
-        y = direct.rail_displacement(s)
-        yerr = max(yerr, float(np.abs(interp.rail_displacement(s) - y).max() / np.abs(y).max()))
+    for v, Hd in zip(speeds, H_direct):
+        df, dy = _interpolation_deviations(table, v, Hd)
+        ferr = max(ferr, float(np.abs(df).max()))
+        yerr = max(yerr, float(np.abs(dy).max()))
     return ferr, yerr
+
+
+def _error_model_basis(u, points=CHECK_POINTS):
+    """Lagrange basis (len(points), len(u)) of the quartic that vanishes at u = 0 and 1."""
+    nodes = np.concatenate([[0.0], points, [1.0]])
+    u = np.asarray(u, dtype=float)
+    basis = []
+    for j in range(1, nodes.size - 1):
+        b = np.ones_like(u)
+        for m in range(nodes.size):
+            if m != j:
+                b = b * (u - nodes[m]) / (nodes[j] - nodes[m])
+        basis.append(b)
+    return np.array(basis)
+
+
+def check_speeds(speeds, check_every=DEFAULT_CHECK_EVERY):
+    """(intervals, speeds): the checked grid intervals and their check speeds (m/s).
+
+    Every ``check_every``-th interval from the first, and always the last, each at the
+    positions :data:`CHECK_POINTS`; the speeds have shape (n_intervals, len(CHECK_POINTS)).
+    """
+    v = np.asarray(speeds, dtype=float)
+    n = v.size - 1
+    if n < 1:
+        return np.zeros(0, dtype=int), np.zeros((0, len(CHECK_POINTS)))
+    intervals = np.union1d(np.arange(0, n, max(1, int(check_every))), [n - 1])
+    u = np.asarray(CHECK_POINTS)
+    return intervals, v[intervals, None] + u[None, :] * np.diff(v)[intervals, None]
+
+
+def interval_error_bounds(table, intervals, H_checks, *, n_dense=101):
+    """Per grid interval: the maximum of the fitted interpolation error model.
+
+    Parameters
+    ----------
+    table : HarmonicTable
+    intervals : array_like of int
+        Grid intervals i (between speeds[i] and speeds[i + 1]).
+    H_checks : ndarray, shape (len(intervals), len(CHECK_POINTS), 2S+1, 2S+1)
+        Directly computed receptances (m/N) at the positions :data:`CHECK_POINTS`.
+    n_dense : int
+        Evenly spaced positions u in [0, 1] at which the model is evaluated (besides the
+        check points).
+
+    Returns
+    -------
+    force, displacement : ndarray, shape (len(intervals),)
+        Max over u in [0, 1] and the slab phase of the model of |dF| / W and |dy| / max|y|,
+        dF, dy = interpolated minus direct (never below the errors at the check points). The
+        model is the quartic in u through the deviations at the check points and the zeros at
+        u = 0, 1 (see the module docstring).
+    """
+    u = np.union1d(np.linspace(0.0, 1.0, n_dense), CHECK_POINTS)
+    B = _error_model_basis(u)                                  # (n_points, n_u)
+    force, disp = [], []
+    for i, Hc in zip(intervals, H_checks):
+        v0, h = table.speeds[i], table.speeds[i + 1] - table.speeds[i]
+        dev = [_interpolation_deviations(table, v0 + x * h, H)
+               for x, H in zip(CHECK_POINTS, Hc)]
+        df = np.array([d[0] for d in dev])                    # (n_points, n_phase)
+        dy = np.array([d[1] for d in dev])
+        force.append(float(np.abs(B.T @ df).max()))
+        disp.append(float(np.abs(B.T @ dy).max()))
+    return np.array(force), np.array(disp)
 
 
 def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
@@ -345,9 +465,11 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
     """Compute a :class:`HarmonicTable` on the speed grid ``speeds`` (m/s, from 0).
 
     ``S='auto'`` picks the smallest S meeting ``tol`` (force truncation error / W) by
-    :func:`choose_S`. Every ``check_every``-th grid interval is checked at its midpoint by a
-    direct solve: the worst error is the table's stated interpolation error. ``progress`` is
-    called as progress(done, total) over all receptance computations.
+    :func:`choose_S`. Every ``check_every``-th grid interval (and the last) is checked by direct
+    solves at the positions :data:`CHECK_POINTS`; the stated interpolation errors bound the
+    fitted error model (see the module docstring); with ``check_every=1`` these are three
+    receptance computations per grid interval, about three quarters of the build.
+    ``progress`` is called as progress(done, total) over all receptance computations.
     """
     t0 = time.time()
     speeds = np.asarray(speeds, dtype=float)
@@ -359,9 +481,8 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
         S, s_report = choose_S(track, vehicle, speeds, tol, settings=settings, workers=workers)
     else:
         S, s_report = int(S), dict(chosen='fixed')
-    mids = 0.5 * (speeds[:-1] + speeds[1:])[::max(1, int(check_every))] if speeds.size > 1 \
-        else np.array([])
-    allv = np.concatenate([speeds, mids])
+    intervals, checks = check_speeds(speeds, check_every)
+    allv = np.concatenate([speeds, checks.ravel()])
     for attempt in range(4):
         def tick(done, total=allv.size, offset=attempt * allv.size):
             if progress:
@@ -372,7 +493,7 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
         if not conv.all():
             bad = allv[~conv] * 3.6
             raise RuntimeError(f'receptance quadrature did not converge at {bad} km/h')
-        Hg, Hm = H[:speeds.size, 0], H[speeds.size:, 0]
+        Hg, Hc = H[:speeds.size, 0], H[speeds.size:, 0]
         trunc = _truncation_estimates(vehicle, Hg, speeds, track.L)
         if not auto or trunc.max() <= tol:
             break
@@ -383,14 +504,20 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
         S = S + max(2, S // 4)
     meta = dict(created_unix=time.time(), build_seconds=None, tol=tol, s_selection=s_report,
                 fst_ros_version=running_version(), quadrature=dataclasses.asdict(settings),
-                check_every=int(check_every), table_key=key)
+                check_every=int(check_every), interpolant_version=INTERPOLANT_VERSION,
+                check_points=list(CHECK_POINTS), check_margin=CHECK_MARGIN, table_key=key)
     table = HarmonicTable(speeds=speeds, H=Hg, track=track, vehicle=vehicle,
                           quadrature_errors=qerr[:speeds.size], truncation_errors=trunc,
                           interpolation_error=0.0, interpolation_displacement_error=0.0,
-                          interpolation_checks=mids, meta=meta)
-    if mids.size:
-        table.interpolation_error, table.interpolation_displacement_error = \
-            interpolation_check(table, mids, Hm)
+                          interpolation_checks=checks.ravel(), meta=meta)
+    if intervals.size:
+        force, disp = interval_error_bounds(table, intervals,
+                                            Hc.reshape(checks.shape + Hc.shape[1:]))
+        table.interpolation_error = CHECK_MARGIN * float(force.max())
+        table.interpolation_displacement_error = CHECK_MARGIN * float(disp.max())
+        meta.update(checked_intervals=intervals.tolist(),
+                    interval_force_errors=force.tolist(),
+                    interval_displacement_errors=disp.tolist())
     table.meta['build_seconds'] = time.time() - t0
     return table
 
@@ -402,10 +529,12 @@ def table_key(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
     That is the track and vehicle parameters, the speed grid (m/s), S (or 'auto' and the
     force tolerance ``tol``, a fraction of (M1+M2) g), every field of the quadrature
     ``settings`` (default :class:`QuadratureSettings`), the interpolation checks
-    ``check_every``, the file format and the running fst_ros version.
+    ``check_every`` (and the check scheme), the file format and the running fst_ros version.
     """
     settings = settings or QuadratureSettings()
     request = dict(format_version=FORMAT_VERSION, fst_ros_version=running_version(),
+                   interpolant_version=INTERPOLANT_VERSION, check_points=list(CHECK_POINTS),
+                   check_margin=CHECK_MARGIN,
                    track=track.digest(), vehicle=vehicle.digest(), S=str(S), tol=repr(tol),
                    quadrature={k: repr(v) for k, v in dataclasses.asdict(settings).items()},
                    check_every=int(check_every))
@@ -436,7 +565,8 @@ def direct_receptance(table, speed, settings=None):
     return harmonic_receptance(table.track, speed, table.S, settings=settings).value[0]
 
 
-__all__ = ['DEFAULT_CHECK_EVERY', 'FORMAT_VERSION', 'HarmonicTable', 'TableError',
-           'build_table', 'cache_dir', 'cached_table_path', 'choose_S', 'direct_receptance',
-           'hermite_tangents', 'interpolation_check', 'running_version', 'speed_grid',
-           'table_key']
+__all__ = ['CHECK_MARGIN', 'CHECK_POINTS', 'DEFAULT_CHECK_EVERY', 'FORMAT_VERSION',
+           'HarmonicTable', 'INTERPOLANT_VERSION', 'TableError', 'build_table', 'cache_dir',
+           'cached_table_path', 'check_speeds', 'choose_S', 'direct_receptance',
+           'hermite_tangents', 'interpolation_check', 'interval_error_bounds',
+           'running_version', 'speed_grid', 'table_key']

@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 
 from fst_ros.track import periodic_fourier as pf
+from fst_ros.track.sweep import receptance_sweep
 from fst_ros.vehicle import coupling as cp
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
 from fst_ros.vehicle.table import (FORMAT_VERSION, HarmonicTable, TableError, build_table,
-                                   direct_receptance, speed_grid)
+                                   check_speeds, direct_receptance, hermite_tangents,
+                                   interpolation_check, speed_grid)
 
 KMH = 1 / 3.6
 
@@ -101,8 +103,48 @@ def test_interpolation_bound_holds_off_grid(small_table):
         s = direct.phase_grid(2)
         f = np.array([online.update(v, x).force for x in s])
         worst = max(worst, np.abs(f - direct.contact_force(s)).max() / t.vehicle.weight)
-    # the bound is measured at interval midpoints, where cubic Hermite errors peak
-    assert worst <= 1.5 * t.interpolation_error + 1e-9
+    # a bound over every interval (fitted error model of three checks per interval)
+    assert worst <= t.interpolation_error
+
+
+def test_tangents_are_second_order_at_the_ends_too():
+    """Three-point tangents are exact for quadratics on a non-uniform grid, ends included."""
+    v = np.array([0.0, 0.7, 1.1, 2.0, 2.4])
+    H = (3.0 - 2j * v + 0.5 * v ** 2)[:, None, None] * np.ones((1, 3, 3))
+    T = hermite_tangents(v, H)
+    assert np.allclose(T[:, 0, 0], -2j + v, atol=1e-13)
+    assert np.allclose(hermite_tangents(v[:2], H[:2])[:, 0, 0], (H[1, 0, 0] - H[0, 0, 0]) / 0.7)
+
+
+def test_every_interval_is_checked_including_the_last():
+    v = speed_grid(10.0, 1.0)
+    intervals, at = check_speeds(v)
+    assert intervals.tolist() == list(range(10))
+    assert np.allclose(at[-1], [9.25, 9.5, 9.75])
+    sparse, _ = check_speeds(v, check_every=4)
+    assert sparse.tolist() == [0, 4, 8, 9]
+
+
+def _scan_intervals(t):
+    """First, second, last two and the two intervals where H changes most (resonances)."""
+    n = t.speeds.size - 1
+    change = np.abs(np.diff(t.H, axis=0)).max(axis=(1, 2))
+    return sorted({0, 1, n - 2, n - 1, *np.argsort(change)[-2:].tolist()})
+
+
+def test_stated_interpolation_error_bounds_a_dense_scan(small_table):
+    """Dense off-grid scan (9 speeds per interval, first/last/resonance intervals) against
+    direct solves: never above the stated errors, and these are not grossly conservative."""
+    t = small_table
+    u = np.linspace(0.1, 0.9, 9)
+    speeds = np.array([t.speeds[i] + x * (t.speeds[i + 1] - t.speeds[i])
+                       for i in _scan_intervals(t) for x in u])
+    H, *_ = receptance_sweep(t.track, speeds, t.S, workers=2)
+    force, disp = interpolation_check(t, speeds, H[:, 0])
+    assert force <= t.interpolation_error
+    assert disp <= t.interpolation_displacement_error
+    assert t.interpolation_error <= 3 * force
+    assert t.interpolation_displacement_error <= 3 * disp
 
 
 def test_auto_S_meets_the_tolerance(track, vehicle):
