@@ -1,11 +1,34 @@
-"""Shared fixtures: an isolated ROS_DOMAIN_ID per test, the repository root."""
+"""Shared fixtures: an isolated ROS_DOMAIN_ID per test, the repository root.
+
+The session is hermetic: before anything is imported or run, every place where fst_ros, ROS 2
+or matplotlib would write under the user's home (the table cache, ``~/.ros`` logs, the
+matplotlib cache) is pointed into one temporary directory, inherited by every subprocess,
+and removed at the end.
+"""
 import os
+import shutil
 import socket
+import tempfile
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+#: environment variable -> sub-directory of the session's scratch directory
+HERMETIC_DIRS = {'FST_ROS_CACHE': 'cache/fst_ros/tables', 'ROS_HOME': 'ros',
+                 'ROS_LOG_DIR': 'ros/log', 'MPLCONFIGDIR': 'matplotlib',
+                 'XDG_CACHE_HOME': 'cache'}
+SCRATCH = Path(tempfile.mkdtemp(prefix='fst_ros_tests_'))
+os.environ['FST_ROS_TEST_SCRATCH'] = str(SCRATCH)
+for _var, _sub in HERMETIC_DIRS.items():
+    (SCRATCH / _sub).mkdir(parents=True, exist_ok=True)
+    os.environ[_var] = str(SCRATCH / _sub)
+
+
+def pytest_unconfigure(config):
+    """Remove the session's scratch directory (cache, logs)."""
+    shutil.rmtree(SCRATCH, ignore_errors=True)
 
 
 def _reserve_domain_id():
