@@ -288,8 +288,9 @@ def step(kernel, state, config, speed, position, time=None):
     if v < config.stationary_speed:
         flags |= _STATIONARY
     if time is not None and state.last_time is not None and time > state.last_time:
+        # the train's acceleration, from the measured (unclamped) speeds of both samples
         dt = time - state.last_time
-        raw = (v - abs(state.last_speed)) / dt
+        raw = (abs(speed) - abs(state.last_speed)) / dt
         state.accel += (raw - state.accel) * dt / (config.accel_smoothing_s + dt)
     resolved = state.speed is None or abs(v - state.speed) > config.speed_tol
     if resolved:
@@ -329,3 +330,9 @@ class OnlineSolver:
     def reset(self):
         """Forget the current solution (next update re-solves from scratch)."""
         self.state = SolverState()
+
+    def reset_motion(self):
+        """Forget the motion history (previous time and speed, filtered acceleration), e.g.
+        after the input stamps re-anchored; the current solution is kept."""
+        st = self.state
+        st.last_speed, st.last_time, st.accel = None, None, 0.0
