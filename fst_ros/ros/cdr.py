@@ -42,6 +42,8 @@ def _read_header(buf, e):
     """(stamp ns, frame_id, offset after the header) of a std_msgs/Header at the start."""
     try:
         sec, nsec, n = struct.unpack_from(e + 'iII', buf, 4)
+        if nsec >= 1_000_000_000:               # builtin_interfaces/Time: [0, 1e9)
+            raise CdrError(f'header.stamp.nanosec {nsec} out of range')
         end = 16 + n
         if n == 0 or end > len(buf):
             raise CdrError('bad frame_id length')

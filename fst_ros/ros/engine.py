@@ -90,48 +90,159 @@ class TrackLayout:
 # input monitoring
 
 
-@dataclass
+ACCEPT, OLD, BAD, REANCHOR = 'accept', 'old', 'bad', 'reanchor'
+MAX_FRAME_ECHO = 64             #: characters of a rejected frame_id echoed in /diagnostics
+COUNTERS = ('messages', 'invalid', 'out_of_order', 'wrong_frame', 'bad_stamp', 'reanchored',
+            'lost', 'gaps')
+
+
+def _short(text, n=MAX_FRAME_ECHO):
+    """text cut to n characters (with the full length said) for echoing in diagnostics."""
+    return text if len(text) <= n else f'{text[:n]}... ({len(text)} characters)'
+
+
 class InputMonitor:
-    """Counters and rates of one input topic (reset per diagnostics window where noted)."""
+    """Stamps, counters and rates of one input topic.
 
-    name: str
-    count: int = 0
-    window_count: int = 0
-    last_stamp: int | None = None
-    last_recv: int | None = None
-    window_start: int | None = None
-    invalid: int = 0
-    out_of_order: int = 0
-    wrong_frame: int = 0
-    last_wrong_frame: str = ''
+    **Stamp rule.** A stamp is judged against the previous accepted stamp and the receive
+    clock (``recv``, the node's clock). In order and not ahead of the clock relation of the
+    previous sample by more than ``tolerance_s``: accepted (a late sample, e.g. from a
+    backlog, is fine). Older than the previous one by at most ``tolerance_s``: out of order
+    (a reordering; used, counted). Otherwise -- a stamp far in the future, or far in the past --
+    the sample is a *bad stamp*: counted, and kept from the stamp history, so one bad stamp
+    never freezes an input. ``reanchor_after`` consecutive bad stamps that agree with each
+    other (in order, one clock relation) mean the source's clock itself changed (a simulation
+    reset, a restarted publisher, a far-future first sample): the monitor re-anchors on them.
 
-    def accept(self, stamp, recv):
-        """Record a message; returns False if its stamp is older than the previous one."""
-        in_order = self.last_stamp is None or stamp >= self.last_stamp
-        if not in_order:
-            self.out_of_order += 1
-        else:
-            self.last_stamp = stamp
-        self.count += 1
-        self.window_count += 1
+    **Loss rule.** Accepted stamps give the source's sample interval (see
+    :meth:`sample_interval`). A gap of k intervals (k >= 2) misses k - 1 samples: they are
+    counted as *lost* (best-effort drops in DDS or in the node's input queue) when the gap is
+    short (at most ``max_loss_run`` samples) or the sample after it arrived later after its
+    stamp than the one before, by more than two intervals (it waited in a queue: the node was
+    overloaded and the queue overflowed); a longer gap with no growth of the lateness is a
+    *gap* of the source (a pause, which also shows as a stale input).
+
+    Counters are kept as run totals (``totals``) and per diagnostics window (``window``).
+    """
+
+    def __init__(self, name, *, tolerance_s=0.5, reanchor_after=5, max_loss_run=10):
+        self.name = name
+        self.tolerance = int(tolerance_s * NS)
+        self.reanchor_after = int(reanchor_after)
+        self.max_loss_run = int(max_loss_run)
+        self.totals = dict.fromkeys(COUNTERS, 0)
+        self.window = dict.fromkeys(COUNTERS, 0)
+        self.window_start = None
+        self.last_recv = None
+        self.last_wrong_frame = ''
+        self.reset()
+
+    def reset(self):
+        """Forget the stamp history (after a clock jump); counters stay."""
+        self.last_stamp = None       # latest accepted stamp (ns)
+        self.last_accept_recv = None  # its receive time (ns)
+        self.offset = None           # stamp - recv of the latest accepted sample (ns)
+        self.pending = []            # consecutive agreeing bad stamps: [(stamp, recv, value)]
+        self.anchored = []
+        self.intervals = deque(maxlen=128)  # recent accepted stamp intervals (ns)
+
+    # -- counters --------------------------------------------------------------------------
+    def count(self, key, n=1):
+        """Add n to counter key (total and window)."""
+        self.totals[key] += n
+        self.window[key] += n
+
+    def wrong_frame_seen(self, frame):
+        """Count a message in a wrong frame (the frame is echoed, shortened)."""
+        self.count('wrong_frame')
+        self.last_wrong_frame = _short(frame)
+
+    # -- stamps ----------------------------------------------------------------------------
+    def accept(self, stamp, recv, value=None):
+        """Judge a message's stamp (ns) received at recv (ns): ACCEPT, OLD, BAD or REANCHOR.
+
+        After REANCHOR, ``anchored`` holds the (stamp, value) of the samples re-anchored on
+        (the agreeing bad stamps and this one), oldest first.
+        """
+        self.count('messages')
         self.last_recv = recv
         if self.window_start is None:
             self.window_start = recv
-        return in_order
+        if self.last_stamp is None:
+            return self._anchor(stamp, recv, ACCEPT)
+        offset = stamp - recv
+        if stamp >= self.last_stamp:
+            if offset - self.offset <= self.tolerance:
+                self._in_order(stamp, recv)
+                return ACCEPT
+        elif self.last_stamp - stamp <= self.tolerance:
+            self.count('out_of_order')
+            for counts in (self.totals, self.window):   # it was counted missing: it came late
+                if counts['lost'] > 0:
+                    counts['lost'] -= 1
+            return OLD
+        # far ahead of the receive clock, or far behind the previous stamp
+        if self.pending and (stamp < self.pending[-1][0] or
+                             abs(offset - (self.pending[-1][0] - self.pending[-1][1])) >
+                             self.tolerance):
+            self.pending = []
+        self.pending.append((stamp, recv, value))
+        if len(self.pending) >= self.reanchor_after:
+            anchored = [(st, val) for st, _, val in self.pending]
+            self.count('reanchored')
+            self._anchor(stamp, recv, REANCHOR)
+            self.anchored = anchored
+            return REANCHOR
+        self.count('bad_stamp')
+        return BAD
 
+    def _anchor(self, stamp, recv, verdict):
+        self.reset()
+        self.last_stamp, self.last_accept_recv, self.offset = stamp, recv, stamp - recv
+        return verdict
+
+    def _in_order(self, stamp, recv):
+        interval = stamp - self.last_stamp
+        nominal = self.sample_interval()
+        if nominal and interval >= 1.75 * nominal:
+            missing = round(interval / nominal) - 1
+            later = (recv - self.last_accept_recv) - interval    # growth of the lateness (ns)
+            if missing <= self.max_loss_run or later > 2 * nominal:
+                self.count('lost', missing)
+            else:
+                self.count('gaps')
+        if interval > 0:
+            self.intervals.append(interval)
+        self.pending = []
+        self.last_stamp, self.last_accept_recv, self.offset = stamp, recv, stamp - recv
+
+    def sample_interval(self):
+        """The source's sample interval (ns): the 20th percentile of the last 128 stamp
+        intervals (robust to jitter and to up to 80 % of them spanning lost samples), or None
+        before 8 intervals were seen."""
+        if len(self.intervals) < 8:
+            return None
+        return sorted(self.intervals)[len(self.intervals) // 5]
+
+    # -- rates -----------------------------------------------------------------------------
     def rate(self, now):
         """Messages per second over the current window (Hz)."""
         if self.window_start is None or now <= self.window_start:
             return 0.0
-        return self.window_count * NS / (now - self.window_start)
+        return self.window['messages'] * NS / (now - self.window_start)
+
+    def stamp_rate(self):
+        """Samples per second the source stamps (Hz; 0 before it is known)."""
+        nominal = self.sample_interval()
+        return NS / nominal if nominal else 0.0
 
     def age(self, now):
         """Seconds since the last message (inf if none)."""
         return math.inf if self.last_recv is None else (now - self.last_recv) / NS
 
     def new_window(self, now):
-        """Start a new rate window at now (ns)."""
-        self.window_count = 0
+        """Start a new counter and rate window at now (ns)."""
+        self.window = dict.fromkeys(COUNTERS, 0)
         self.window_start = now
 
 
@@ -158,6 +269,9 @@ class EngineConfig:
     stale_timeout_s: float = 0.5
     max_position_jump_m: float = 5.0
     backwards_tolerance_m: float = 0.5
+    max_abs_chainage_m: float = 1e9      #: |chainage| beyond this is an invalid sample
+    reanchor_after: int = 5              #: agreeing bad stamps that re-anchor an input
+    loss_warn_fraction: float = 0.01     #: suspected loss (per window) that sets WARN
     layout: TrackLayout = field(default_factory=TrackLayout.everywhere)
     solver: SolverConfig = field(default_factory=SolverConfig)
 
@@ -182,25 +296,31 @@ class PredictorEngine:
         self.config = config or EngineConfig()
         self.solver = OnlineSolver(table, self.config.solver)
         self.weight = table.vehicle.weight
-        self.speed_in = InputMonitor('speed')
-        self.position_in = InputMonitor('position')
+        monitor = dict(tolerance_s=self.config.stale_timeout_s,
+                       reanchor_after=self.config.reanchor_after)
+        self.speed_in = InputMonitor('speed', **monitor)
+        self.position_in = InputMonitor('position', **monitor)
         # recent valid speeds (stamp, m/s) in stamp order: each position uses the latest one
         # sampled at or before it, whatever order the two topics arrived in
         self.speeds = deque(maxlen=64)
         self.last_position = None    # (stamp, chainage) of the latest valid position
+        self.last_recv = None        # latest receive time (ns): a jump back resets the inputs
         self.latencies = deque(maxlen=2000)
         self.totals = dict(outputs=0, no_speed=0, stale_speed=0, jumps=0, backwards=0,
                            clamped=0, loss_of_contact=0, reversed=0, off_slab=0,
-                           not_quasi_steady=0, absurd=0)
+                           not_quasi_steady=0, absurd=0, clock_resets=0)
         self.window = dict.fromkeys(self.totals, 0)
         self.last_output = None
+        self.last_clock_jump_s = 0.0
 
     # -- inputs ---------------------------------------------------------------------------
-    def _frame_ok(self, monitor, frame):
+    def _frame_ok(self, monitor, stamp, frame, recv):
+        """True for the track frame (or none); a message in another frame is counted (its stamp
+        still joins the sequence, so it is not mistaken for a lost sample)."""
         if frame in ('', self.config.track_frame):
             return True
-        monitor.wrong_frame += 1
-        monitor.last_wrong_frame = frame
+        monitor.accept(stamp, recv)
+        monitor.wrong_frame_seen(frame)
         return False
 
     def _count(self, key):
@@ -210,6 +330,7 @@ class PredictorEngine:
     def feed(self, kind, data, recv):
         """Decode a serialized input of ``kind`` ('speed', 'position' or 'odometry') and process
         it; returns an Output or None. Undecodable bytes are counted as invalid input."""
+        self._check_clock(recv)
         try:
             if kind == 'speed':
                 return self.on_speed(*cdr.read_twist_stamped(data), recv)
@@ -217,40 +338,85 @@ class PredictorEngine:
                 return self.on_position(*cdr.read_point_stamped(data), recv)
             return self.on_odometry(*cdr.read_odometry(data), recv)
         except cdr.CdrError:
-            (self.speed_in if kind == 'speed' else self.position_in).invalid += 1
+            mon = self.speed_in if kind == 'speed' else self.position_in
+            mon.count('messages')
+            mon.count('invalid')
             return None
+
+    def _check_clock(self, recv):
+        """Reset the inputs when the receive clock went back by more than the stale timeout
+        (a simulation restart under use_sim_time, or a replayed bag starting over)."""
+        last = self.last_recv
+        self.last_recv = recv if last is None else max(last, recv)
+        if last is not None and last - recv > self.config.stale_timeout_s * NS:
+            self.clock_jumped((recv - last) / NS)
+            self.last_recv = recv
+
+    def clock_jumped(self, delta_s):
+        """The node's clock jumped by delta_s (s, negative = back): forget every stamp, speed
+        and position seen before (counters stay), and report it in /diagnostics."""
+        for mon in (self.speed_in, self.position_in):
+            mon.reset()
+            mon.last_recv = None
+        self.speeds.clear()
+        self.last_position = None
+        self.last_recv = None
+        self.solver.reset_motion()
+        self.last_clock_jump_s = float(delta_s)
+        self._count('clock_resets')
 
     def on_speed(self, stamp, frame, value, recv):
         """A speed sample (m/s along increasing chainage). Returns None (no output)."""
         mon = self.speed_in
-        if not self._frame_ok(mon, frame):
+        if not self._frame_ok(mon, stamp, frame, recv):
             return None
+        verdict = mon.accept(stamp, recv, value)
         if not math.isfinite(value):
-            mon.invalid += 1
+            mon.count('invalid')
             return None
         if abs(value) > self.config.solver.absurd_speed:
             self._count('absurd')
-            mon.invalid += 1
+            mon.count('invalid')
             return None
-        if mon.accept(stamp, recv):
+        if verdict == ACCEPT:
             self.speeds.append((stamp, float(value)))
-        return None
+        elif verdict == OLD:                     # a reordered sample: put it in its place
+            k = len(self.speeds)
+            while k and self.speeds[k - 1][0] > stamp:
+                k -= 1
+            if k and len(self.speeds) == self.speeds.maxlen:
+                self.speeds.popleft()                # full: the oldest one makes room
+                k -= 1
+            if k or len(self.speeds) < self.speeds.maxlen:
+                self.speeds.insert(k, (stamp, float(value)))
+        elif verdict == REANCHOR:               # the source's clock changed: its new samples
+            self.speeds.clear()
+            self.speeds.extend((st, float(v)) for st, v in mon.anchored
+                               if math.isfinite(v) and abs(v) <= self.config.solver.absurd_speed)
+        return None                              # BAD: kept out of the stamp history
 
     def on_position(self, stamp, frame, chainage, recv):
         """A chainage sample (m); returns an :class:`Output` or None (see diagnostics)."""
         mon = self.position_in
-        if not self._frame_ok(mon, frame):
+        if not self._frame_ok(mon, stamp, frame, recv):
             return None
-        if not math.isfinite(chainage):
-            mon.invalid += 1
+        verdict = mon.accept(stamp, recv)
+        if not (math.isfinite(chainage) and abs(chainage) <= self.config.max_abs_chainage_m):
+            mon.count('invalid')
             return None
-        in_order = mon.accept(stamp, recv)
         if not self.speeds:
             self._count('no_speed')
             return None
+        if verdict == BAD:              # the stamp says nothing: the latest speed, no checks
+            speed = self.speeds[-1][1]
+            return self._predict(stamp, chainage, speed, False)
         speed_stamp, speed = self.speed_at(stamp)
         if abs(stamp - speed_stamp) > self.config.stale_timeout_s * NS:
             self._count('stale_speed')
+        in_order = verdict != OLD
+        if verdict == REANCHOR:
+            self.last_position = None
+            self.solver.reset_motion()
         if in_order:
             self._check_motion(stamp, chainage, speed)
             self.last_position = (stamp, chainage)
@@ -267,8 +433,11 @@ class PredictorEngine:
     def on_odometry(self, stamp, frame, chainage, speed, recv):
         """A combined sample (chainage m, speed m/s); returns an Output or None."""
         self.on_speed(stamp, frame, speed, recv)
+        if frame not in ('', self.config.track_frame):
+            return self.on_position(stamp, frame, chainage, recv)   # counted as wrong frame
         if not (math.isfinite(speed) and abs(speed) <= self.config.solver.absurd_speed):
-            self.position_in.invalid += 1       # the sample is unusable as a whole
+            self.position_in.accept(stamp, recv)
+            self.position_in.count('invalid')      # the sample is unusable as a whole
             return None
         return self.on_position(stamp, frame, chainage, recv)
 
@@ -320,25 +489,38 @@ class PredictorEngine:
         return statuses
 
     def _input_status(self, now):
+        """Level from this window's counts (one glitch warns once, then the status recovers);
+        the values carry the run totals."""
         sp, po = self.speed_in, self.position_in
         problems, level = [], OK
         for mon in (sp, po):
-            if mon.count == 0:
+            w = mon.window
+            if mon.totals['messages'] == 0:
                 problems.append(f'no {mon.name} received yet')
                 level = max(level, WARN)
             elif mon.age(now) > self.config.stale_timeout_s:
                 problems.append(f'{mon.name} stale ({mon.age(now):.2f} s)')
                 level = max(level, STALE)
-            if mon.wrong_frame:
-                problems.append(f'{mon.wrong_frame} {mon.name} message(s) in frame '
-                                f'{mon.last_wrong_frame!r} (expected {self.config.track_frame!r})'
-                                f' rejected')
-                level = max(level, WARN)
-            if mon.invalid:
-                problems.append(f'{mon.invalid} invalid {mon.name} value(s) (NaN/inf/absurd)')
-                level = max(level, WARN)
-            if mon.out_of_order:
-                problems.append(f'{mon.out_of_order} out-of-order {mon.name} stamp(s)')
+            for key, text in (
+                    ('wrong_frame', f'{mon.name} message(s) in frame {mon.last_wrong_frame!r} '
+                                    f'(expected {self.config.track_frame!r}) rejected'),
+                    ('invalid', f'invalid {mon.name} message(s) (NaN/inf/absurd value, bad '
+                                f'stamp field or undecodable)'),
+                    ('out_of_order', f'out-of-order {mon.name} stamp(s)'),
+                    ('bad_stamp', f'{mon.name} stamp(s) far from the node clock or behind the '
+                                  f'previous ones, not used for timing'),
+                    ('reanchored', f'{mon.name} stamp re-anchoring(s): the source clock '
+                                   f'jumped'),
+                    ('gaps', f'gap(s) in the {mon.name} samples')):
+                if w[key]:
+                    problems.append(f'{w[key]} {text}')
+                    level = max(level, WARN)
+            lost = w['lost'] / max(1, w['lost'] + w['messages'])
+            if w['lost'] and lost >= self.config.loss_warn_fraction:
+                problems.append(f'{w["lost"]} {mon.name} sample(s) missing from the stamp '
+                                f'sequence ({100 * lost:.1f} %): suspected loss in transport or '
+                                f'in the best-effort input queue; input_reliability:=reliable '
+                                f'loses none')
                 level = max(level, WARN)
         for key, text in (('jumps', 'position jump(s)'), ('backwards', 'backward step(s)'),
                           ('stale_speed', 'prediction(s) with a stale speed'),
@@ -346,18 +528,25 @@ class PredictorEngine:
             if self.window[key]:
                 problems.append(f'{self.window[key]} {text}')
                 level = max(level, WARN)
+        if self.window['clock_resets']:
+            problems.append(f'the node clock jumped by {self.last_clock_jump_s:.3f} s: inputs '
+                            f'reset')
+            level = max(level, WARN)
         values = [('speed_rate_hz', f'{sp.rate(now):.2f}'),
                   ('position_rate_hz', f'{po.rate(now):.2f}'),
+                  ('speed_stamp_rate_hz', f'{sp.stamp_rate():.2f}'),
+                  ('position_stamp_rate_hz', f'{po.stamp_rate():.2f}'),
                   ('speed_age_s', f'{sp.age(now):.3f}'), ('position_age_s', f'{po.age(now):.3f}'),
-                  ('speed_messages', str(sp.count)), ('position_messages', str(po.count)),
-                  ('invalid_speed', str(sp.invalid)), ('invalid_position', str(po.invalid)),
-                  ('out_of_order_speed', str(sp.out_of_order)),
-                  ('out_of_order_position', str(po.out_of_order)),
-                  ('wrong_frame_speed', str(sp.wrong_frame)),
-                  ('wrong_frame_position', str(po.wrong_frame)),
-                  ('position_jumps', str(self.totals['jumps'])),
-                  ('backward_steps', str(self.totals['backwards'])),
-                  ('stale_speed_predictions', str(self.totals['stale_speed']))]
+                  ('speed_messages', str(sp.totals['messages'])),
+                  ('position_messages', str(po.totals['messages']))]
+        for key in ('invalid', 'out_of_order', 'wrong_frame', 'bad_stamp', 'reanchored',
+                    'lost', 'gaps'):
+            values += [(f'{key}_speed', str(sp.totals[key])),
+                       (f'{key}_position', str(po.totals[key]))]
+        values += [('position_jumps', str(self.totals['jumps'])),
+                   ('backward_steps', str(self.totals['backwards'])),
+                   ('stale_speed_predictions', str(self.totals['stale_speed'])),
+                   ('clock_resets', str(self.totals['clock_resets']))]
         return ('fst_ros predictor: inputs', level, '; '.join(problems) or 'inputs OK', values)
 
     def _prediction_status(self):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import yaml
 
@@ -116,32 +117,173 @@ def apply_overrides(track, vehicle, values):
     return track.replace(**tr) if tr else track, vehicle.replace(**ve) if ve else vehicle
 
 
+# ---------------------------------------------------------------------------------------------
+# validation: the one code path of the node and the replay
+
+#: parameters that rclpy itself declares on every node (left to rclpy, never "unknown")
+RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+RCLPY_PREFIXES = ('qos_overrides.',)
+
+
+def _typed(row, value):
+    """The value of a node parameter converted to its row's type, or ParameterError."""
+    where = f'parameter {row.name}'
+    if row.lower is None:                                   # text
+        if not isinstance(value, str):
+            raise ParameterError(f'{where} must be a string, got {value!r}')
+        if row.choices and value not in row.choices:
+            raise ParameterError(f'{where} must be one of {", ".join(row.choices)}, got '
+                                 f'{value!r}')
+        return value
+    unit = f' {row.unit}' if row.unit not in ('', '-') else ''
+    if isinstance(row.lower, int) and isinstance(row.upper, int):    # integer
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(f'{where} must be an integer, got {value!r}')
+    else:                                                   # double: integer literals too
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f'{where} must be a number{unit and " in" + unit}, got '
+                                 f'{value!r}')
+        value = float(value)
+        if not math.isfinite(value):
+            raise ParameterError(f'{where} must be finite, got {value}')
+    if not row.lower <= value <= row.upper:
+        raise ParameterError(f'{where} must be in [{row.lower:g}, {row.upper:g}]{unit}, got '
+                             f'{value:g}')
+    return value
+
+
+def _unknown(names, known):
+    """ParameterError for the first unknown name, with the closest known one as a hint."""
+    import difflib
+    for name in sorted(names):
+        if name in known or name in RCLPY_PARAMETERS or name.startswith(RCLPY_PREFIXES):
+            continue
+        close = difflib.get_close_matches(name, known, n=1)
+        hint = f' (did you mean {close[0]}?)' if close else ''
+        raise ParameterError(f'unknown parameter {name!r}{hint}; see --help or '
+                             f'msg_docs/parameters.md')
+
+
+def check_output_directory(path, what):
+    """Raise ParameterError unless ``path`` can become a new bag directory.
+
+    rosbag2's rule: the directory must not exist yet, or be empty. The directory is created
+    (with its parents) so that a read-only or impossible location fails now, with one line,
+    rather than after the table has been built.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ParameterError(f'{what} {path}: exists and is not a directory')
+    if path.is_dir() and any(path.iterdir()):
+        raise ParameterError(f'{what} {path}: exists and is not empty (a bag is never '
+                             f'overwritten; choose a new directory)')
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / '.fst_ros_write_probe'
+        probe.write_bytes(b'')
+        probe.unlink()
+    except OSError as exc:
+        raise ParameterError(f'{what} {path}: cannot write there ({exc.strerror or exc})') \
+            from None
+
+
+def validate_parameters(requested, *, create_dirs=True):
+    """Every parameter of the node, validated and typed, from the requested overrides.
+
+    Parameters
+    ----------
+    requested : dict
+        Parameter name -> value as given by the user (``--ros-args -p``, a params file, or
+        ``fst-replay -p``); values as YAML parses them, so an integer literal is accepted for
+        a double parameter. Names that rclpy declares itself (``use_sim_time``, ...) are left
+        to rclpy.
+    create_dirs : bool
+        Check (and create) the ``record_bag`` directory.
+
+    Returns
+    -------
+    dict
+        Every node parameter (config/predictor.yaml defaults, then ``requested``) and every
+        ``track.*`` / ``vehicle.*`` parameter (the values of ``track_file`` /
+        ``vehicle_file``, then ``requested``), each of its declared type.
+
+    Raises
+    ------
+    ParameterError
+        One line naming the parameter: unknown name, wrong type, out of range, not one of
+        the choices, an unreadable track/vehicle file, an unusable ``record_bag``.
+    """
+    rows = node_parameters()
+    node = {r.name: r for r in rows}
+    physical = {name for name, *_ in physical_parameters(TrackParams.reference(),
+                                                         VehicleParams.reference())}
+    _unknown(requested, sorted(set(node) | physical))
+    values = {r.name: _typed(r, requested.get(r.name, r.default)) for r in rows}
+    track, vehicle = physical_from_files(values)
+    phys = {k: v for k, v in requested.items() if k in physical}
+    for key, value in phys.items():           # one at a time: the error names the parameter
+        if isinstance(value, bool):
+            raise ParameterError(f'parameter {key} must be a number, got {value!r}')
+        try:
+            apply_overrides(track, vehicle, {key: value})
+        except ParameterError as exc:
+            owner = type(track if key.startswith('track.') else vehicle).__name__
+            msg = str(exc).removeprefix(f'{owner}.{key.split(".", 1)[1]} ')
+            raise ParameterError(f'parameter {key} {msg}') from None
+    track, vehicle = apply_overrides(track, vehicle, phys)
+    values.update({name: value for name, value, _u, _d in physical_parameters(track, vehicle)})
+    if values['record_bag'] and create_dirs:
+        check_output_directory(values['record_bag'], 'record_bag')
+    return values
+
+
 def physical_from_files(params):
     """(TrackParams, VehicleParams) from params['track_file'] / ['vehicle_file'] or the
     reference files."""
     return load_track_vehicle(params.get('track_file'), params.get('vehicle_file'))
 
 
+def physical(values):
+    """(TrackParams, VehicleParams) of validated parameter values (see validate_parameters)."""
+    track, vehicle = physical_from_files(values)
+    return apply_overrides(track, vehicle, {k: v for k, v in values.items()
+                                            if k.startswith(('track.', 'vehicle.'))})
+
+
 def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
-    """(HarmonicTable, path) for the node parameters: table_file if it matches the physical
-    parameters, otherwise the cached table, built (and saved) when missing."""
+    """(HarmonicTable, path) for the node parameters.
+
+    Policy (msg_docs/parameters.md): an explicit ``table_file`` is used as it is or refused
+    (ParameterError: missing, unreadable, corrupt, or built for other parameters), and never
+    written; the ``table_max_speed_kmh`` / ``table_step_kmh`` / ``table_harmonics`` /
+    ``table_tolerance`` settings only describe tables that fst_ros builds. Without
+    ``table_file`` the table comes from the cache (``$FST_ROS_CACHE`` or
+    ``~/.cache/fst_ros/tables``) and is built there when missing or unusable.
+    """
     from fst_ros.vehicle.precompute import get_or_build
-    from fst_ros.vehicle.table import HarmonicTable, speed_grid
+    from fst_ros.vehicle.table import HarmonicTable, TableError, speed_grid
     if params.get('table_file'):
+        path = params['table_file']
         try:
-            return (HarmonicTable.load(params['table_file'], track=track, vehicle=vehicle),
-                    params['table_file'])
-        except Exception as exc:  # noqa: BLE001 - reported, then rebuilt below
-            warn(f'{exc}')
+            table = HarmonicTable.load(path, track=track, vehicle=vehicle)
+        except TableError as exc:
+            msg = str(exc).removeprefix(f'{path}: ').split('; rebuild')[0]
+            raise ParameterError(f'table_file {path}: {msg}; build it with fst-precompute '
+                                 f'--out {path}, or leave table_file empty to use the cache') \
+                from None
+        log(f'loaded {path}: {table.describe()}')
+        return table, str(path)
     speeds = speed_grid(params['table_max_speed_kmh'] / 3.6, params['table_step_kmh'] / 3.6)
     table, path = get_or_build(track, vehicle, speeds, S=params['table_harmonics'] or 'auto',
                                tol=params['table_tolerance'],
-                               path=params.get('table_file') or None,
                                workers=params['table_workers'] or None, progress=progress,
                                log=log)
     return table, str(path)
 
 
-__all__ = ['NODE_NAME', 'NodeParam', 'TrackParams', 'VehicleParams', 'apply_overrides',
-           'load_table', 'node_defaults', 'node_parameters', 'physical_from_files',
-           'physical_parameters']
+__all__ = ['NODE_NAME', 'NodeParam', 'RCLPY_PARAMETERS', 'TrackParams', 'VehicleParams',
+           'apply_overrides', 'check_output_directory', 'load_table', 'node_defaults',
+           'node_parameters', 'physical', 'physical_from_files', 'physical_parameters',
+           'validate_parameters']

@@ -15,16 +15,24 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
+from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from fst_ros.paramset import ParameterError
 from fst_ros.ros import messages as m
-from fst_ros.ros.qos import OUTPUT_QOS, input_qos
+from fst_ros.ros.bagio import BagError
 from fst_ros.ros.engine import PredictorEngine, engine_config
-from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, load_table, node_parameters,
-                                    physical_from_files, physical_parameters)
+from fst_ros.ros.qos import OUTPUT_QOS, input_qos
+from fst_ros.ros.parameters import (NODE_NAME, load_table, node_parameters, physical,
+                                    physical_parameters, validate_parameters)
+
+RCLError = _rclpy.RCLError        #: rcl's errors (malformed --ros-args, invalid names)
 
 #: (topic, message type, direction) of everything the node uses; names are relative
 #: (namespace- and remap-friendly) except /diagnostics.
@@ -56,11 +64,10 @@ class PredictorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.p = self._declare_parameters()
-        track, vehicle = self._physical_parameters()
+        self.p, track, vehicle = self._declare_parameters()
+        config = engine_config(self.p)        # a bad layout fails before the table is built
         self.table, self.table_path = self._load_table(track, vehicle)
-        self.engine = PredictorEngine(self.table, engine_config(self.p),
-                                      table_path=self.table_path)
+        self.engine = PredictorEngine(self.table, config, table_path=self.table_path)
         self.frame = self.p['track_frame']
         self.pub_force = self.create_publisher(WrenchStamped, TOPICS['force'][0], OUTPUT_QOS)
         self.pub_disp = self.create_publisher(PointStamped, TOPICS['displacement'][0],
@@ -80,31 +87,40 @@ class PredictorNode(Node):
             self.create_subscription(PointStamped, TOPICS['position'][0], self._on_position,
                                      qos, raw=True)
         self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics)
-        if self.bag is not None:
-            self.create_timer(1.0, self.bag.flush)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.bag is not None:                # wall time: a paused /clock flushes too
+            self.create_timer(1.0, self.bag.flush, clock=steady)
+        self.sim_time = self.get_parameter('use_sim_time').value
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
+                          on_clock_change=False), post_callback=self._on_clock_jump)
+        if self.sim_time:
+            self.create_timer(5.0, self._check_clock, clock=steady)
         self.get_logger().info(f'ready: {self.table.describe()} (table {self.table_path}); '
                                f'inputs {self.p["input_mode"]}, frame {self.frame!r}')
 
     # -- set-up ---------------------------------------------------------------------------
     def _declare_parameters(self):
-        values = {}
-        for row in node_parameters():
-            self.declare_parameter(row.name, row.default,
-                                   _descriptor(row.description, row.unit, row.lower,
-                                               row.upper, row.choices))
-            values[row.name] = self.get_parameter(row.name).value
-            if row.choices and values[row.name] not in row.choices:
-                raise ParameterError(f'parameter {row.name} must be one of {row.choices}, got '
-                                     f'{values[row.name]!r}')
-        return values
+        """Validate what the user asked for (one code path with fst-replay), then declare
+        every parameter with its validated value and type; returns (values, track, vehicle).
 
-    def _physical_parameters(self):
-        track, vehicle = physical_from_files(self.p)
-        values = {}
+        rclpy would refuse an integer literal for a double parameter and ignore unknown
+        names; the requested values are therefore read from the node's overrides (the
+        ``-p`` arguments and params files rclpy has merged for this node) and validated by
+        :func:`fst_ros.ros.parameters.validate_parameters` first.
+        """
+        requested = {name: p.value for name, p in self._parameter_overrides.items()}
+        values = validate_parameters(requested)
+        for row in node_parameters():
+            self.declare_parameter(row.name, values[row.name],
+                                   _descriptor(row.description, row.unit, row.lower,
+                                               row.upper, row.choices),
+                                   ignore_override=True)
+        track, vehicle = physical(values)
         for name, value, unit, doc in physical_parameters(track, vehicle):
-            self.declare_parameter(name, value, _descriptor(doc, unit))
-            values[name] = self.get_parameter(name).value
-        return apply_overrides(track, vehicle, values)
+            self.declare_parameter(name, value, _descriptor(doc, unit), ignore_override=True)
+        return values, track, vehicle
 
     def _load_table(self, track, vehicle):
         log = self.get_logger()
@@ -129,6 +145,30 @@ class PredictorNode(Node):
             self.bag.add_topic(self.resolve_topic_name(TOPICS[key][0]), TOPICS[key][1],
                                OUTPUT_QOS)
         self.get_logger().info(f'recording to {self.p["record_bag"]}')
+
+    # -- time ----------------------------------------------------------------------------
+    def _on_set_parameters(self, params):
+        """Refuse a runtime switch of use_sim_time: without /clock the node's timers (and so
+        /diagnostics) would stop silently."""
+        for p in params:
+            if p.name == 'use_sim_time' and p.value != self.sim_time:
+                return SetParametersResult(
+                    successful=False, reason='use_sim_time is fixed at start-up; restart the '
+                    'node with --ros-args -p use_sim_time:=true|false')
+        return SetParametersResult(successful=True)
+
+    def _on_clock_jump(self, jump):
+        """The ROS clock jumped back (a /clock restart): reset the inputs at once."""
+        if jump.delta.nanoseconds < 0:
+            self.engine.clock_jumped(jump.delta.nanoseconds / 1e9)
+            self.get_logger().warning(f'the clock jumped back by '
+                                      f'{-jump.delta.nanoseconds / 1e9:.3f} s: inputs reset')
+
+    def _check_clock(self):
+        """Under use_sim_time, say so when no /clock has arrived (nothing else would)."""
+        if self._now() == 0:
+            self.get_logger().warning('use_sim_time is true but no /clock received yet: '
+                                      'no /diagnostics and no staleness checks until it comes')
 
     # -- callbacks: convert, call the engine, publish -------------------------------------
     def _now(self):
@@ -194,21 +234,32 @@ def main(args=None):
     if any(a in ('-h', '--help') for a in args[1:]):
         _print_help()
         return 0
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RCLError as exc:                  # malformed --ros-args
+        print(f'predictor: {_one_line(exc)}', file=sys.stderr)
+        return 2
     node = None
     try:
         node = PredictorNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ParameterError as exc:
-        print(f'predictor: {exc}', file=sys.stderr)
+    except (ParameterError, BagError, ParameterException, NameValidationException,
+            RCLError) as exc:
+        print(f'predictor: {_one_line(exc)}', file=sys.stderr)
         return 2
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _one_line(exc):
+    """The first line of an exception's message (rcl errors carry a backtrace after it)."""
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
 
 
 def _print_help():

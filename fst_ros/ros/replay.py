@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from fst_ros.paramset import ParameterError
+from fst_ros.paramset import ParameterError, read_yaml
 from fst_ros.ros import messages as m
 from fst_ros.ros.bagio import BagError, BagReader, BagWriter
 from fst_ros.ros.engine import PredictorEngine, engine_config
-from fst_ros.ros.parameters import (NODE_NAME, apply_overrides, load_table, node_defaults,
-                                    physical_from_files)
+from fst_ros.ros.parameters import (NODE_NAME, check_output_directory, load_table, physical,
+                                    validate_parameters)
 
 INPUT_TOPICS = {'separate': {'/speed': m.SPEED_TYPE, '/position': m.POSITION_TYPE},
                 'odometry': {'/odom': m.ODOMETRY_TYPE}}
@@ -63,31 +63,58 @@ class ReplayResult:
                                                            'force', 'rail', 'flags')}
 
 
-def resolve_parameters(overrides=None, params_file=None):
-    """Node parameter values: config/predictor.yaml, then a params file, then overrides."""
-    import yaml
-    values = dict(node_defaults())
-    if params_file:
-        doc = yaml.safe_load(Path(params_file).read_text()) or {}
-        section = doc.get(NODE_NAME, doc.get('/**', {})).get('ros__parameters', {})
-        values.update(section)
-    values.update(overrides or {})
+def read_params_file(path):
+    """The fst_predictor parameters of a ROS 2 parameters file (``/**`` first, then the node's
+    own section, as rcl merges them); ParameterError if unreadable."""
+    doc = read_yaml(path, 'parameters file')
+    if not isinstance(doc, dict):
+        raise ParameterError(f'{path}: expected "{NODE_NAME}: ros__parameters: ..." mappings')
+    values = {}
+    for key in ('/**', NODE_NAME, f'/{NODE_NAME}'):
+        section = doc.get(key)
+        if section is None:
+            continue
+        params = section.get('ros__parameters') if isinstance(section, dict) else None
+        if not isinstance(params, dict):
+            raise ParameterError(f'{path}: {key}: expected a "ros__parameters:" mapping')
+        values.update(_flatten(params))
     return values
+
+
+def _flatten(params, prefix=''):
+    """Nested ROS parameter mappings as dotted names (track: {EI1: ..} -> track.EI1)."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
+def resolve_parameters(overrides=None, params_file=None):
+    """Validated node parameter values (dict): config/predictor.yaml, then a params file, then
+    overrides, through the node's own validator
+    (:func:`fst_ros.ros.parameters.validate_parameters`); ParameterError on bad input."""
+    requested = read_params_file(params_file) if params_file else {}
+    requested.update(overrides or {})
+    if requested.get('record_bag'):
+        raise ParameterError('record_bag is a parameter of the live node; fst-replay writes '
+                             'its output bag to --out')
+    return validate_parameters(requested)
 
 
 def replay(bag, out, params, *, progress=None, log=print):
     """Replay ``bag`` into the output bag ``out`` with node parameters ``params``.
 
-    Returns a :class:`ReplayResult`. ``progress(done, total)`` reports messages processed.
-    Raises BagError for an unreadable bag or one without the input topics.
+    ``params`` are the values of :func:`resolve_parameters`. Returns a :class:`ReplayResult`.
+    ``progress(done, total)`` reports messages processed. Raises BagError for an unreadable
+    bag or one without the input topics, ParameterError for bad parameters or an unusable
+    ``table_file`` or ``out``.
     """
-    track, vehicle = physical_from_files(params)
-    phys = {k: v for k, v in params.items() if k.startswith(('track.', 'vehicle.'))}
-    track, vehicle = apply_overrides(track, vehicle, phys)
-    table, table_path = load_table(params, track, vehicle, log=log, warn=log)
-    engine = PredictorEngine(table, engine_config(params), table_path=table_path)
+    track, vehicle = physical(params)
+    config = engine_config(params)           # a bad layout fails before the table is built
     reader = BagReader(bag)
-    result = ReplayResult(weight=vehicle.weight, warnings=list(reader.warnings))
     mode = params['input_mode']
     wanted = INPUT_TOPICS[mode]
     topics = {t.name: t for t in reader.topics()}
@@ -98,6 +125,10 @@ def replay(bag, out, params, *, progress=None, log=print):
     for name, typ in wanted.items():
         if topics[name].type != typ:
             raise BagError(f'{bag}: topic {name} has type {topics[name].type}, expected {typ}')
+    check_output_directory(out, 'output bag')
+    table, table_path = load_table(params, track, vehicle, log=log, warn=log)
+    engine = PredictorEngine(table, config, table_path=table_path)
+    result = ReplayResult(weight=vehicle.weight, warnings=list(reader.warnings))
     frame = params['track_frame']
     period = int(params['diagnostics_period_s'] * 1e9)
     total = sum(topics[t].message_count for t in wanted)
@@ -140,10 +171,8 @@ def replay(bag, out, params, *, progress=None, log=print):
     finally:
         writer.close()
     result.totals = dict(engine.totals)
-    result.monitors = {mon.name: dict(messages=mon.count, invalid=mon.invalid,
-                                      out_of_order=mon.out_of_order,
-                                      wrong_frame=mon.wrong_frame)
-                       for mon in (engine.speed_in, engine.position_in)}
+    result.monitors = {mon.name: dict(mon.totals) for mon in (engine.speed_in,
+                                                               engine.position_in)}
     return result
 
 

@@ -185,3 +185,51 @@ def test_live_node_fed_the_bag_matches_the_replay(name, rate, until, tmp_path,
     if until:
         offline = offline[:len(live)]
     assert live == offline                                  # bit for bit
+
+
+def _stamp_fault_bag(path, runs):
+    """A bag of (speed, position) pairs at 50 Hz; runs = [(first stamp ns, speed m/s, n,
+    {k: stamp override})], log times increasing throughout (the receive clock goes on)."""
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.serialization import serialize_message
+
+    from fst_ros.ros import cdr
+    from fst_ros.ros.bagio import BagWriter
+    from fst_ros.ros.messages import POSITION_TYPE, SPEED_TYPE
+    log = 1_700_000_000 * 10 ** 9
+    with BagWriter(path, flush_period_s=None) as w:
+        w.add_topic('/speed', SPEED_TYPE)
+        w.add_topic('/position', POSITION_TYPE)
+        for t0, v, n, overrides in runs:
+            for k in range(n):
+                stamp = overrides.get(k, t0 + k * 20_000_000)
+                msg = TwistStamped()
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 10 ** 9)
+                msg.header.frame_id = 'track'
+                msg.twist.linear.x = v
+                log += 20_000_000
+                w.write('/speed', serialize_message(msg), log)
+                w.write('/position', cdr.point_stamped(t0 + k * 20_000_000, 'track',
+                                                       (1000.0 + v * k * 0.02, 0.0, 0.0)),
+                        log + 1000)
+
+
+def test_replay_survives_a_far_future_stamp_and_a_simulation_reset(tmp_path, small_table_file):
+    """End to end through a bag: one speed stamped an hour ahead, then the simulation restarts
+    over the same stamps at another speed. Before, the speed froze at its old value for the
+    rest of the run in both cases."""
+    t0 = 1_700_000_000 * 10 ** 9
+    bag = tmp_path / 'faults'
+    _stamp_fault_bag(bag, [(t0, 10.0, 100, {50: t0 + 3600 * 10 ** 9}),
+                           (t0 + 40 * 20_000_000, 12.0, 100, {}),   # re-stamped backwards
+                           ])
+    res = replay(bag, tmp_path / 'out', _params('underground_run', small_table_file),
+                 log=lambda m: None)
+    speed = np.array(res.speed)
+    assert len(speed) == 200                              # every position answered
+    assert np.all(speed[:100] == 10.0)
+    n = 5                                                  # agreeing bad stamps to re-anchor
+    assert np.all(speed[100 + n:] == 12.0)                 # the new run's speeds
+    sp = res.monitors['speed']
+    assert sp['bad_stamp'] == 1 + (n - 1) and sp['reanchored'] == 1
+    assert sp['out_of_order'] == 0
