@@ -4,11 +4,23 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+from fst_ros.paramset import ParameterError
+
 
 def out_dir(path):
-    """Create (if needed) and return the output directory as a Path."""
+    """Create (if needed) and return the output directory as a Path.
+
+    Raises ParameterError (one line) when it cannot be created or written, so that a CLI
+    refuses a bad ``--out`` before its computation rather than losing it afterwards.
+    """
     path = Path(path)
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / '.fst_ros_write_probe'
+        probe.write_bytes(b'')
+        probe.unlink()
+    except OSError as exc:
+        raise ParameterError(f'{path}: cannot write there ({exc.strerror or exc})') from None
     return path
 
 

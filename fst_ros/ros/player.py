@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 import time
 
-from fst_ros.ros.bagio import BagReader, message_class
+from fst_ros.ros.bagio import BagError, BagReader, message_class
 
 CLOCK_TOPIC = '/clock'
 
@@ -42,13 +42,18 @@ def play(bag, *, rate=1.0, clock_hz=100.0, topics=None, until_s=None, wait_s=5.0
     if not rate > 0:
         print(f'fst-replay: --rate must be > 0, got {rate}', file=sys.stderr)
         return 2
+    try:
+        reader = BagReader(bag)
+    except BagError as exc:
+        print(f'fst-replay: {exc}', file=sys.stderr)
+        return 2
     own = context is None
     if own:
         rclpy.init()
         context = rclpy.get_default_context()
     node = rclpy.create_node('fst_bag_player', context=context)
+    sent = 0
     try:
-        reader = BagReader(bag)
         infos = {t.name: t for t in reader.topics() if topics is None or t.name in topics}
         pubs = {name: node.create_publisher(message_class(t.type), name,
                                             _qos(t.offered_qos_profiles))
@@ -63,7 +68,6 @@ def play(bag, *, rate=1.0, clock_hz=100.0, topics=None, until_s=None, wait_s=5.0
         msg_clock = Clock()
         t0_wall, t0_bag = None, None
         next_clock = 0.0
-        sent = 0
         for msg in reader.messages(list(infos)):
             if t0_bag is None:
                 t0_bag, t0_wall = msg.log_time_ns, time.monotonic()
@@ -89,6 +93,10 @@ def play(bag, *, rate=1.0, clock_hz=100.0, topics=None, until_s=None, wait_s=5.0
         time.sleep(0.5)                   # let reliable publishers deliver the tail
         if progress:
             print(f'played {sent} messages', file=sys.stderr)
+        return 0
+    except KeyboardInterrupt:             # Ctrl-C / SIGINT: stop playing, like ros2 bag play
+        if progress:
+            print(f'stopped after {sent} messages', file=sys.stderr)
         return 0
     finally:
         node.destroy_node()

@@ -86,7 +86,7 @@ def make_profile(args, vehicle):
     """SpeedProfile (SI) from the command-line speed options."""
     v0 = kmh(args.speed)
     if args.brake is not None and args.accel is not None:
-        raise SystemExit('give --brake or --accel, not both')
+        raise ValueError('give --brake or --accel, not both')
     rate = -abs(args.brake) if args.brake is not None else (
         abs(args.accel) if args.accel is not None else 0.0)
     if rate == 0.0:
@@ -138,19 +138,24 @@ def plot_run(path, result, title, static_suspension=0.0):
 def main(args=None):
     """Run one case from the command line; returns the exit code (0 on success)."""
     args = build_parser().parse_args(args)
-    track, vehicle = load_params(args)
-    profile = make_profile(args, vehicle)
-    settings = FESettings(elements_per_slab=args.elements_per_slab,
-                          steps_per_element=args.steps_per_element, dt_max=args.dt_max,
-                          alpha=args.alpha)
-    duration = args.duration if args.duration is not None else default_duration(
-        track, vehicle, profile)
-    if not math.isfinite(duration):
-        raise SystemExit('give --duration for an unbounded acceleration')
+    try:                              # every check before the (long) simulation
+        track, vehicle = load_params(args)
+        profile = make_profile(args, vehicle)
+        settings = FESettings(elements_per_slab=args.elements_per_slab,
+                              steps_per_element=args.steps_per_element, dt_max=args.dt_max,
+                              alpha=args.alpha)
+        duration = args.duration if args.duration is not None else default_duration(
+            track, vehicle, profile)
+        if not (math.isfinite(duration) and duration > 0):
+            raise ValueError('give a positive --duration (s) for an unbounded acceleration')
+        out = args.out
+        out.mkdir(parents=True, exist_ok=True)
+        (out / 'run.csv').touch()
+    except (ValueError, OSError) as exc:      # ParameterError is a ValueError
+        print(f'fst-timedomain: {exc}', file=sys.stderr)
+        return 2
     result = simulate(track, vehicle, profile, duration=duration, settings=settings,
                       progress=not args.no_progress)
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
     write_csv(out / 'run.csv', result.arrays())
     summary = dict(result.info, speed_kmh=args.speed, weight=result.weight,
                    zeta=vehicle.zeta, kH=vehicle.kH, track=track.to_dict(),

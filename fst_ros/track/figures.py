@@ -71,10 +71,10 @@ def main(args=None):
     opts = parser.parse_args(args)
     try:
         track = TrackParams.from_yaml(opts.track) if opts.track else TrackParams.reference()
+        out = out_dir(opts.out)
     except ParameterError as exc:
         print(f'fst-track-figures: {exc}', file=sys.stderr)
         return 2
-    out = out_dir(opts.out)
     plt = pyplot()
     bar = progress_bar(len(FIG2_SPEEDS_KMH) + len(FIG4_FREQS_HZ), 'figures', opts.no_progress)
 

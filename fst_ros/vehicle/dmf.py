@@ -93,6 +93,7 @@ def main(args=None):
     try:
         track, vehicle = load_track_vehicle(opts.track, opts.vehicle)
         zetas = [vehicle.replace(zeta=z).zeta for z in opts.zeta]
+        out = out_dir(opts.out)
     except ParameterError as exc:
         print(f'fst-dmf: {exc}', file=sys.stderr)
         return 2
@@ -105,7 +106,6 @@ def main(args=None):
     res = dmf_curves(track, vehicle, speeds, zetas, S=opts.S, tol=opts.tol,
                      workers=opts.workers, progress=lambda done: bar.update(done - bar.n))
     bar.close()
-    out = out_dir(opts.out)
     rows = []
     for iz, z in enumerate(zetas):
         for k, v in enumerate(speeds):

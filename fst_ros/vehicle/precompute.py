@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from fst_ros.cli.common import out_dir
 from fst_ros.paramset import ParameterError
 from fst_ros.vehicle.params import load_track_vehicle
 from fst_ros.vehicle.table import DEFAULT_CHECK_EVERY, HarmonicTable, TableError, build_table
@@ -98,6 +99,15 @@ def main(args=None):
         return 2
     path = Path(opts.out) if opts.out else None
     target = path or cached_table_path(track, vehicle, speeds, opts.S, opts.tol)
+    if target.is_dir():
+        print(f'fst-precompute: {target}: is a directory (give the table file, .npz)',
+              file=sys.stderr)
+        return 2
+    try:                                    # refuse an unwritable place before the build
+        out_dir(target.parent)
+    except ParameterError as exc:
+        print(f'fst-precompute: {exc}', file=sys.stderr)
+        return 2
     if opts.force and target.exists():
         target.unlink()
     from tqdm import tqdm

@@ -233,3 +233,9 @@ def test_replay_survives_a_far_future_stamp_and_a_simulation_reset(tmp_path, sma
     sp = res.monitors['speed']
     assert sp['bad_stamp'] == 1 + (n - 1) and sp['reanchored'] == 1
     assert sp['out_of_order'] == 0
+
+
+def test_real_time_player_refuses_a_missing_bag(capsys):
+    assert main(['/nonexistent/bag', '--rate', '2', '--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'no such bag' in err[0]

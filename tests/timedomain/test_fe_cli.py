@@ -55,3 +55,20 @@ def test_braking_run(tmp_path):
     assert not (out / 'run.png').exists()
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['profile']['accel'] == -3.0 and 'dmf_max' not in summary
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--speed', '-5'], 'v0 must be >= 0'),
+    (['--speed', '80', '--brake', '1', '--accel', '1'], 'not both'),
+    (['--speed', '80', '--zeta', '-1'], 'zeta must be >= 0'),
+    (['--speed', '80', '--out', '{blocker}/run'], 'Not a directory')])
+def test_bad_arguments_are_one_line_errors(argv, message, tmp_path, capsys):
+    """A negative speed (and the others) ended in a traceback."""
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    argv = [a.format(blocker=blocker) for a in argv]
+    if '--out' not in argv:
+        argv += ['--out', str(tmp_path / 'o')]
+    assert cli.main(argv + ['--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('fst-timedomain: ') and message in err[0]

@@ -37,3 +37,11 @@ def test_figures_cli_reports_bad_parameter_file(tmp_path, capsys):
     assert main(['--out', str(tmp_path), '--track', str(bad), '--no-progress']) == 2
     err = capsys.readouterr().err
     assert 'EI1 must be > 0' in err and str(bad) in err
+
+
+def test_figures_cli_refuses_an_unwritable_output(tmp_path, capsys):
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    assert main(['--out', str(blocker / 'figs'), '--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('fst-track-figures: ') and 'cannot write' in err[0]

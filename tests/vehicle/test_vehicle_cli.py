@@ -1,6 +1,7 @@
 """fst-precompute and fst-dmf command lines."""
 import csv
 import dataclasses
+import time
 
 import numpy as np
 
@@ -122,3 +123,20 @@ def test_own_table_file_of_another_version_is_loaded_and_reported(tmp_path, monk
     assert '99.0' in logs[-1]
     loaded = HarmonicTable.load(out)
     assert loaded.fst_ros_version == table.meta['fst_ros_version']
+
+
+def test_unwritable_outputs_are_refused_before_any_work(tmp_path, capsys):
+    """fst-precompute built the whole table, then died with a traceback on the save."""
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    t0 = time.perf_counter()
+    assert precompute.main(['--out', str(blocker / 't.npz'), '--max-kmh', '10',
+                            '--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'cannot write there' in err[0]
+    assert precompute.main(['--out', str(tmp_path), '--no-progress']) == 2
+    assert 'is a directory' in capsys.readouterr().err
+    assert dmf.main(['--out', str(blocker / 'dmf'), '--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'cannot write there' in err[0]
+    assert time.perf_counter() - t0 < 5.0            # refused at once, nothing computed
