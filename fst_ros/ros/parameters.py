@@ -179,14 +179,11 @@ def check_output_directory(path, what):
     if path.is_dir() and any(path.iterdir()):
         raise ParameterError(f'{what} {path}: exists and is not empty (a bag is never '
                              f'overwritten; choose a new directory)')
+    from fst_ros.cli.common import out_dir
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / '.fst_ros_write_probe'
-        probe.write_bytes(b'')
-        probe.unlink()
-    except OSError as exc:
-        raise ParameterError(f'{what} {path}: cannot write there ({exc.strerror or exc})') \
-            from None
+        out_dir(path)
+    except ParameterError as exc:
+        raise ParameterError(f'{what} {exc}') from None
 
 
 def validate_parameters(requested, *, create_dirs=True):
