@@ -145,6 +145,7 @@ class InputMonitor:
         self.pending = []            # consecutive agreeing bad stamps: [(stamp, recv, value)]
         self.anchored = []
         self.intervals = deque(maxlen=128)  # recent accepted stamp intervals (ns)
+        self._nominal, self._since_estimate = None, 0
 
     # -- counters --------------------------------------------------------------------------
     def count(self, key, n=1):
@@ -213,6 +214,7 @@ class InputMonitor:
                 self.count('gaps')
         if interval > 0:
             self.intervals.append(interval)
+            self._since_estimate += 1
         self.pending = []
         self.last_stamp, self.last_accept_recv, self.offset = stamp, recv, stamp - recv
 
@@ -222,7 +224,10 @@ class InputMonitor:
         before 8 intervals were seen."""
         if len(self.intervals) < 8:
             return None
-        return sorted(self.intervals)[len(self.intervals) // 5]
+        if self._nominal is None or self._since_estimate >= 16:   # not on every sample
+            self._nominal = sorted(self.intervals)[len(self.intervals) // 5]
+            self._since_estimate = 0
+        return self._nominal
 
     # -- rates -----------------------------------------------------------------------------
     def rate(self, now):
