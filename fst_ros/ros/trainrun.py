@@ -957,7 +957,8 @@ def make_bags(out_dir='bags', only=None, progress=False):
 
 
 def main(args=None):
-    """Command line: write the bundled bags (``--out DIR``, ``--only NAME``); returns 0."""
+    """Command line: write the bundled bags (``--out DIR``, ``--only NAME``); returns the exit
+    code (2: the output directory cannot be written)."""
     names = list(run_specs())
     parser = argparse.ArgumentParser(
         prog='fst-make-bags',
@@ -969,6 +970,13 @@ def main(args=None):
                         help=f'write only this run (repeatable): {", ".join(names)}')
     parser.add_argument('--no-progress', action='store_true', help='no progress bars')
     opts = parser.parse_args(args)
+    from fst_ros.cli.common import out_dir
+    from fst_ros.paramset import ParameterError
+    try:
+        out_dir(opts.out)
+    except ParameterError as exc:
+        print(f'fst-make-bags: {exc}', file=sys.stderr)
+        return 2
     records = make_bags(opts.out, opts.only, progress=not opts.no_progress)
     for record in records.values():
         size = sum(p.stat().st_size for p in (Path(opts.out) / record.spec.name).iterdir())

@@ -423,3 +423,12 @@ def test_tachometer_reads_zero_at_standstill_and_quantises():
     assert np.all(v[still] == 0.0) and not np.any(np.signbit(v[still]))
     assert np.allclose(v * 100, np.round(v * 100), atol=1e-9)
     assert np.abs(v[-20:] - 5.0 * (1 - 0.0015)).max() <= 4 * 0.03 + 0.005
+
+
+def test_unwritable_output_is_a_one_line_error(tmp_path, capsys):
+    from fst_ros.ros.trainrun import main
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    assert main(['--out', str(blocker / 'bags'), '--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('fst-make-bags: ') and 'cannot write' in err[0]
