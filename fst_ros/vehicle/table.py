@@ -8,21 +8,37 @@ speed, and the measured error of interpolating H between grid speeds (against di
 off-grid speeds).
 
 **Interpolation and its stated error.** Between grid speeds H is the cubic Hermite interpolant
-with finite-difference tangents: three-point central differences inside the grid and
-second-order three-point one-sided differences at its ends (non-uniform grids allowed). Its
-error inside a grid interval, u = (v - v_i) / h in [0, 1], is to leading order
-``u (1 - u) q(u)`` with q quadratic: the Hermite remainder ~ u^2 (1 - u)^2 h^4 d4H/dv4 plus
-the tangent errors, ~ u (1 - u)^2 and u^2 (1 - u) times h^3 d3H/dv3, so it peaks off the
-midpoint (near u = 0.2 or 0.75), where a midpoint check underestimates it (2.3 times in the
-reference 0-120 km/h, 1 km/h table).
-Every grid interval (``check_every=1``, the default) is therefore checked by direct solves at
-u = 1/4, 1/2, 3/4 (:data:`CHECK_POINTS`); through these and the zeros at u = 0, 1 the quartic
-error model of the contact force (and of the rail displacement) is fitted at every slab phase
-and its maximum over the interval taken. The stated ``interpolation_error`` (|dF| / W,
-W = (M1+M2) g) and ``interpolation_displacement_error`` (|dy| / max|y|) are the largest such
-maxima times :data:`CHECK_MARGIN` = 1.1 (the model's misfit in dense scans of the reference
-table is below 1 %): a bound on the whole grid, not only at the checked speeds. With
-``check_every`` > 1 only every check_every-th interval and the last one are checked.
+with fourth-order finite-difference tangents (:func:`hermite_tangents`: five-point stencils on
+the grid as it is, non-uniform allowed, centred inside it and shifted inwards at the two first
+and the two last speeds). Its error inside a grid interval, u = (v - v_i) / h in [0, 1], is to
+leading order the Hermite remainder u^2 (1 - u)^2 h^4 / 24 d4H/dv4, largest at the midpoint;
+the tangent errors, ~ h^5 d5H/dv5 times u (1 - u)^2 and u^2 (1 - u), are an order smaller and
+move the maximum off the midpoint only a little, except in intervals where d4H/dv4 changes
+sign and the error is small anyway.
+Every grid interval (``check_every=1``, the default), the last included, is therefore checked
+by one direct solve at its midpoint (:data:`CHECK_POINTS`). The stated ``interpolation_error``
+(|dF| / W, W = (M1+M2) g) and ``interpolation_displacement_error`` (|dy| / max|y|) are the
+largest midpoint errors (over the interval and the slab phase) times :data:`CHECK_MARGIN` =
+2.4: the worst ratio of an interval's maximum to its midpoint error, 2.16, times 1.1, rounded
+up. That ratio was measured in dense scans against direct solves (u = 0.1, 0.2, ..., 0.9, and
+0.05 ... 0.95 in steps of 0.025 in the worst intervals; reference parameters; intervals whose
+maximum is above 1e-3 of the table's largest), both quantities:
+
+=========================================  ====  =======================  =====================
+table                                      S     worst ratio (interval)   table max / max mid
+=========================================  ====  =======================  =====================
+0-120 km/h, 1 km/h (the default)           11    1.52 (30-31 km/h)        1.11 (119-120 km/h)
+0-320 km/h, 1 km/h (all 320 intervals)     12    2.06 (26-27 km/h)        1.00 (120-121 km/h)
+0-90 km/h, 2 km/h (the tests' table)       10    2.16 (30-32 km/h)        1.06 (88-90 km/h)
+=========================================  ====  =======================  =====================
+
+The large ratios are at 26-32 km/h, where the errors are below 3e-3 of the table's largest
+(the midpoint is near a zero of the leading term); where the error is largest the ratio is
+close to 1. In the default table the largest error is 5.0e-7 W (at 119.65 km/h: the last
+interval, whose tangents are one-sided), 4.5e-7 W at its midpoint, and the stated error
+1.1e-6 W; in the interval before it 2.6e-7 W, elsewhere below 1.2e-7 W. With
+``check_every`` > 1 only every check_every-th interval and the last one are checked, and the
+stated errors bound those intervals only.
 
 Files are ``.npz`` (numpy zip, CRC-checked members, no pickles); loading
 refuses another format version, a digest mismatch with the expected parameters, a
@@ -61,12 +77,15 @@ from fst_ros.vehicle.params import VehicleParams
 
 FORMAT_VERSION = 1
 DEFAULT_CHECK_EVERY = 1      #: default spacing (in grid intervals) of the interpolation checks
+#: order of accuracy of the finite-difference tangents (five-point stencils)
+TANGENT_ORDER = 4
 #: positions u in [0, 1] inside a grid interval of the direct interpolation checks
-CHECK_POINTS = (0.25, 0.5, 0.75)
-#: stated interpolation error / maximum of the fitted error model (covers the model's misfit)
-CHECK_MARGIN = 1.1
+CHECK_POINTS = (0.5,)
+#: stated interpolation error / largest midpoint error: the worst ratio of an interval's dense
+#: maximum to its midpoint error measured in dense scans, with a margin (module docstring)
+CHECK_MARGIN = 2.4
 #: version of the interpolant (tangents) and of its checks: part of the cache key
-INTERPOLANT_VERSION = 2
+INTERPOLANT_VERSION = 3
 
 
 def running_version():
@@ -87,8 +106,43 @@ def speed_grid(max_speed, step):
     return np.arange(n + 1, dtype=float) * step
 
 
-def hermite_tangents(speeds, H):
-    """dH/dv (m/N per m/s) at the grid speeds by three-point finite differences.
+def derivative_weights(speeds, order=TANGENT_ORDER):
+    """Finite-difference weights of dH/dv at every grid speed, exact for polynomials of degree
+    ``order`` (or of the highest degree the points allow).
+
+    Parameters
+    ----------
+    speeds : ndarray, shape (n,)
+        Strictly increasing grid speeds, m/s (any spacing).
+    order : int
+        Order of accuracy: stencils of m = min(order + 1, n) consecutive points, centred
+        (m odd; one point further left for m even) and shifted inwards near the ends.
+
+    Returns
+    -------
+    index, weights : ndarray, shape (n, m)
+        dH/dv at speeds[j] = sum_k weights[j, k] H[index[j, k]] (weights in 1/(m/s)). The
+        weights solve the Vandermonde system sum_k w_k (v_k - v_j)^p = delta_p1,
+        p = 0 .. m-1, solved in units of the distance to the farthest stencil point (all points
+        at once). One speed: the weight zero.
+    """
+    v = np.asarray(speeds, dtype=float)
+    n = v.size
+    m = max(1, min(int(order) + 1, n))
+    start = np.clip(np.arange(n) - m // 2, 0, n - m)
+    index = start[:, None] + np.arange(m)[None, :]
+    if m == 1:
+        return index, np.zeros((n, 1))
+    dx = v[index] - v[:, None]                                  # (n, m)
+    scale = np.abs(dx).max(axis=1, keepdims=True)
+    A = (dx / scale)[:, None, :] ** np.arange(m)[None, :, None]  # (n, power, point)
+    rhs = np.zeros((n, m, 1))
+    rhs[:, 1] = 1.0
+    return index, np.linalg.solve(A, rhs)[..., 0] / scale
+
+
+def hermite_tangents(speeds, H, order=TANGENT_ORDER):
+    """dH/dv (m/N per m/s) at the grid speeds by finite differences (:func:`derivative_weights`).
 
     Parameters
     ----------
@@ -96,29 +150,22 @@ def hermite_tangents(speeds, H):
         Strictly increasing grid speeds, m/s (any spacing).
     H : ndarray, shape (n, ...)
         Values at the grid speeds (receptances, m/N).
+    order : int
+        Order of accuracy, default :data:`TANGENT_ORDER` = 4: five-point differences, central
+        inside the grid, shifted by one and two points at the two first and the two last
+        speeds. Grids of fewer than order + 1 speeds: all of them (four speeds: third order,
+        three: second order, two: the divided difference, one: zero).
 
     Returns
     -------
     ndarray, shape of H
-        Second-order accurate derivatives: central three-point differences inside the grid,
-        one-sided three-point differences at both ends (``T_0 = ((2 h0 + h1) d0 - h0 d1) /
-        (h0 + h1)``, h the interval widths, d the divided differences; mirrored at the top).
-        Two speeds: the divided difference; one speed: zero.
     """
-    v = speeds
-    T = np.empty_like(H)
-    if v.size == 1:
-        T[:] = 0.0
-        return T
-    h = np.diff(v).reshape((-1,) + (1,) * (H.ndim - 1))
-    d = np.diff(H, axis=0) / h
-    if v.size == 2:
-        T[0] = T[1] = d[0]
-        return T
-    h0, h1 = h[:-1], h[1:]
-    T[1:-1] = (h1 * d[:-1] + h0 * d[1:]) / (h0 + h1)
-    T[0] = ((2 * h[0] + h[1]) * d[0] - h[0] * d[1]) / (h[0] + h[1])
-    T[-1] = ((2 * h[-1] + h[-2]) * d[-1] - h[-1] * d[-2]) / (h[-1] + h[-2])
+    H = np.asarray(H)
+    index, w = derivative_weights(speeds, order)
+    T = np.zeros(H.shape, dtype=np.result_type(H, float))
+    shape = (-1,) + (1,) * (H.ndim - 1)
+    for k in range(w.shape[1]):
+        T += w[:, k].reshape(shape) * H[index[:, k]]
     return T
 
 
@@ -395,20 +442,6 @@ def interpolation_check(table, speeds, H_direct):
     return ferr, yerr
 
 
-def _error_model_basis(u, points=CHECK_POINTS):
-    """Lagrange basis (len(points), len(u)) of the quartic that vanishes at u = 0 and 1."""
-    nodes = np.concatenate([[0.0], points, [1.0]])
-    u = np.asarray(u, dtype=float)
-    basis = []
-    for j in range(1, nodes.size - 1):
-        b = np.ones_like(u)
-        for m in range(nodes.size):
-            if m != j:
-                b = b * (u - nodes[m]) / (nodes[j] - nodes[m])
-        basis.append(b)
-    return np.array(basis)
-
-
 def check_speeds(speeds, check_every=DEFAULT_CHECK_EVERY):
     """(intervals, speeds): the checked grid intervals and their check speeds (m/s).
 
@@ -424,8 +457,8 @@ def check_speeds(speeds, check_every=DEFAULT_CHECK_EVERY):
     return intervals, v[intervals, None] + u[None, :] * np.diff(v)[intervals, None]
 
 
-def interval_error_bounds(table, intervals, H_checks, *, n_dense=101):
-    """Per grid interval: the maximum of the fitted interpolation error model.
+def interval_error_bounds(table, intervals, H_checks):
+    """Per grid interval: the stated bound of the interpolation error, from its check.
 
     Parameters
     ----------
@@ -433,31 +466,26 @@ def interval_error_bounds(table, intervals, H_checks, *, n_dense=101):
     intervals : array_like of int
         Grid intervals i (between speeds[i] and speeds[i + 1]).
     H_checks : ndarray, shape (len(intervals), len(CHECK_POINTS), 2S+1, 2S+1)
-        Directly computed receptances (m/N) at the positions :data:`CHECK_POINTS`.
-    n_dense : int
-        Evenly spaced positions u in [0, 1] at which the model is evaluated (besides the
-        check points).
+        Directly computed receptances (m/N) at the positions :data:`CHECK_POINTS` (the
+        midpoint).
 
     Returns
     -------
     force, displacement : ndarray, shape (len(intervals),)
-        Max over u in [0, 1] and the slab phase of the model of |dF| / W and |dy| / max|y|,
-        dF, dy = interpolated minus direct (never below the errors at the check points). The
-        model is the quartic in u through the deviations at the check points and the zeros at
-        u = 0, 1 (see the module docstring).
+        :data:`CHECK_MARGIN` times the largest |dF| / W and |dy| / max|y| over the slab phase at
+        the check points, dF, dy = interpolated minus direct. Their maximum bounds the errors
+        anywhere on the checked intervals; each one bounds its own interval wherever the error
+        is above 1e-3 of the table's largest (the module docstring gives the measurement; in
+        intervals of smaller error the maximum can be further off the midpoint).
     """
-    u = np.union1d(np.linspace(0.0, 1.0, n_dense), CHECK_POINTS)
-    B = _error_model_basis(u)                                  # (n_points, n_u)
     force, disp = [], []
     for i, Hc in zip(intervals, H_checks):
         v0, h = table.speeds[i], table.speeds[i + 1] - table.speeds[i]
         dev = [_interpolation_deviations(table, v0 + x * h, H)
                for x, H in zip(CHECK_POINTS, Hc)]
-        df = np.array([d[0] for d in dev])                    # (n_points, n_phase)
-        dy = np.array([d[1] for d in dev])
-        force.append(float(np.abs(B.T @ df).max()))
-        disp.append(float(np.abs(B.T @ dy).max()))
-    return np.array(force), np.array(disp)
+        force.append(max(float(np.abs(d[0]).max()) for d in dev))
+        disp.append(max(float(np.abs(d[1]).max()) for d in dev))
+    return CHECK_MARGIN * np.array(force), CHECK_MARGIN * np.array(disp)
 
 
 def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
@@ -465,10 +493,11 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
     """Compute a :class:`HarmonicTable` on the speed grid ``speeds`` (m/s, from 0).
 
     ``S='auto'`` picks the smallest S meeting ``tol`` (force truncation error / W) by
-    :func:`choose_S`. Every ``check_every``-th grid interval (and the last) is checked by direct
-    solves at the positions :data:`CHECK_POINTS`; the stated interpolation errors bound the
-    fitted error model (see the module docstring); with ``check_every=1`` these are three
-    receptance computations per grid interval, about three quarters of the build.
+    :func:`choose_S` (the grid is computed first, the checks once S is final). Every
+    ``check_every``-th grid interval (and the last) is checked by a direct solve at its
+    midpoint (:data:`CHECK_POINTS`); the stated interpolation errors are the largest midpoint
+    errors times :data:`CHECK_MARGIN` (see the module docstring); with ``check_every=1`` that
+    is one receptance computation per grid interval.
     ``progress`` is called as progress(done, total) over all receptance computations.
     """
     t0 = time.time()
@@ -482,18 +511,33 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
     else:
         S, s_report = int(S), dict(chosen='fixed')
     intervals, checks = check_speeds(speeds, check_every)
-    allv = np.concatenate([speeds, checks.ravel()])
-    for attempt in range(4):
-        def tick(done, total=allv.size, offset=attempt * allv.size):
-            if progress:
-                progress(offset + done, (attempt + 1) * allv.size)
+    checks_v = checks.ravel()
+    count = dict(done=0)
 
-        H, qerr, _, conv = receptance_sweep(track, allv, S, settings=settings,
-                                            workers=workers, progress=tick)
+    def sweep(v, remaining):
+        """Receptances at speeds v (m/s); ``remaining`` computations follow these."""
+        offset, total = count['done'], count['done'] + v.size + remaining
+
+        def tick(done):
+            if progress:
+                progress(offset + done, total)
+
+        H, qerr, _, conv = receptance_sweep(track, v, S, settings=settings, workers=workers,
+                                            progress=tick)
         if not conv.all():
-            bad = allv[~conv] * 3.6
-            raise RuntimeError(f'receptance quadrature did not converge at {bad} km/h')
-        Hg, Hc = H[:speeds.size, 0], H[speeds.size:, 0]
+            raise RuntimeError(f'receptance quadrature did not converge at {v[~conv] * 3.6} '
+                               f'km/h')
+        count['done'] += v.size
+        return H[:, 0], qerr
+
+    # S='auto': the grid first, the checks once S is final (a raised S does not redo them)
+    together = not auto
+    for attempt in range(4):
+        if together:
+            H, qerr = sweep(np.concatenate([speeds, checks_v]), 0)
+            Hg, Hc = H[:speeds.size], H[speeds.size:]
+        else:
+            Hg, qerr = sweep(speeds, checks_v.size)
         trunc = _truncation_estimates(vehicle, Hg, speeds, track.L)
         if not auto or trunc.max() <= tol:
             break
@@ -502,19 +546,22 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
                                                       at_kmh=float(speeds[trunc.argmax()]
                                                                    * 3.6)))
         S = S + max(2, S // 4)
+    if not together:
+        Hc = sweep(checks_v, 0)[0] if checks_v.size else np.zeros((0,) + Hg.shape[1:], complex)
     meta = dict(created_unix=time.time(), build_seconds=None, tol=tol, s_selection=s_report,
                 fst_ros_version=running_version(), quadrature=dataclasses.asdict(settings),
                 check_every=int(check_every), interpolant_version=INTERPOLANT_VERSION,
-                check_points=list(CHECK_POINTS), check_margin=CHECK_MARGIN, table_key=key)
+                tangent_order=TANGENT_ORDER, check_points=list(CHECK_POINTS),
+                check_margin=CHECK_MARGIN, table_key=key)
     table = HarmonicTable(speeds=speeds, H=Hg, track=track, vehicle=vehicle,
                           quadrature_errors=qerr[:speeds.size], truncation_errors=trunc,
                           interpolation_error=0.0, interpolation_displacement_error=0.0,
-                          interpolation_checks=checks.ravel(), meta=meta)
+                          interpolation_checks=checks_v, meta=meta)
     if intervals.size:
         force, disp = interval_error_bounds(table, intervals,
                                             Hc.reshape(checks.shape + Hc.shape[1:]))
-        table.interpolation_error = CHECK_MARGIN * float(force.max())
-        table.interpolation_displacement_error = CHECK_MARGIN * float(disp.max())
+        table.interpolation_error = float(force.max())
+        table.interpolation_displacement_error = float(disp.max())
         meta.update(checked_intervals=intervals.tolist(),
                     interval_force_errors=force.tolist(),
                     interval_displacement_errors=disp.tolist())
@@ -533,8 +580,8 @@ def table_key(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
     """
     settings = settings or QuadratureSettings()
     request = dict(format_version=FORMAT_VERSION, fst_ros_version=running_version(),
-                   interpolant_version=INTERPOLANT_VERSION, check_points=list(CHECK_POINTS),
-                   check_margin=CHECK_MARGIN,
+                   interpolant_version=INTERPOLANT_VERSION, tangent_order=TANGENT_ORDER,
+                   check_points=list(CHECK_POINTS), check_margin=CHECK_MARGIN,
                    track=track.digest(), vehicle=vehicle.digest(), S=str(S), tol=repr(tol),
                    quadrature={k: repr(v) for k, v in dataclasses.asdict(settings).items()},
                    check_every=int(check_every))
@@ -566,7 +613,7 @@ def direct_receptance(table, speed, settings=None):
 
 
 __all__ = ['CHECK_MARGIN', 'CHECK_POINTS', 'DEFAULT_CHECK_EVERY', 'FORMAT_VERSION',
-           'HarmonicTable', 'INTERPOLANT_VERSION', 'TableError', 'build_table', 'cache_dir',
-           'cached_table_path', 'check_speeds', 'choose_S', 'direct_receptance',
-           'hermite_tangents', 'interpolation_check', 'interval_error_bounds',
+           'HarmonicTable', 'INTERPOLANT_VERSION', 'TANGENT_ORDER', 'TableError', 'build_table',
+           'cache_dir', 'cached_table_path', 'check_speeds', 'choose_S', 'derivative_weights',
+           'direct_receptance', 'hermite_tangents', 'interpolation_check', 'interval_error_bounds',
            'running_version', 'speed_grid', 'table_key']

@@ -18,6 +18,6 @@ def vehicle():
 
 @pytest.fixture(scope='session')
 def small_table(track, vehicle):
-    """0-90 km/h every 2 km/h, S = 10, every interval checked (three direct solves each)."""
+    """0-90 km/h every 2 km/h, S = 10, every interval checked (one direct solve each)."""
     return build_table(track, vehicle, speed_grid(90 / 3.6, 2 / 3.6), S=10, check_every=1,
                        workers=2)

@@ -11,8 +11,8 @@ from fst_ros.track.sweep import receptance_sweep
 from fst_ros.vehicle import coupling as cp
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
 from fst_ros.vehicle.table import (FORMAT_VERSION, HarmonicTable, TableError, build_table,
-                                   check_speeds, direct_receptance, hermite_tangents,
-                                   interpolation_check, speed_grid)
+                                   check_speeds, derivative_weights, direct_receptance,
+                                   hermite_tangents, interpolation_check, speed_grid)
 
 KMH = 1 / 3.6
 
@@ -103,24 +103,52 @@ def test_interpolation_bound_holds_off_grid(small_table):
         s = direct.phase_grid(2)
         f = np.array([online.update(v, x).force for x in s])
         worst = max(worst, np.abs(f - direct.contact_force(s)).max() / t.vehicle.weight)
-    # a bound over every interval (fitted error model of three checks per interval)
+    # a bound over every interval (midpoint check of every interval times the factor)
     assert worst <= t.interpolation_error
 
 
-def test_tangents_are_second_order_at_the_ends_too():
-    """Three-point tangents are exact for quadratics on a non-uniform grid, ends included."""
-    v = np.array([0.0, 0.7, 1.1, 2.0, 2.4])
-    H = (3.0 - 2j * v + 0.5 * v ** 2)[:, None, None] * np.ones((1, 3, 3))
+def test_tangents_are_exact_for_quartics_on_a_non_uniform_grid():
+    """Five-point tangents: exact for polynomials up to degree 4 at every point, the two first
+    and two last (shifted stencils) included; not for degree 5 (fourth order, no more)."""
+    rng = np.random.default_rng(7)
+    v = np.concatenate([[0.0], np.cumsum(rng.uniform(0.2, 1.5, 11))])
+    for degree in range(6):
+        c = rng.normal(size=degree + 1) + 1j * rng.normal(size=degree + 1)
+        H = np.polyval(c, v)[:, None, None] * np.array([[1.0, 2.0], [-1.0, 0.5]])
+        exact = np.polyval(np.polyder(c), v)
+        T = hermite_tangents(v, H)
+        assert T.shape == H.shape
+        err = np.abs(T[:, 0, 0] - exact).max() / np.abs(np.polyval(c, v)).max()
+        assert np.allclose(T[:, 1, 0], -T[:, 0, 0], rtol=0, atol=1e-12)
+        if degree <= 4:
+            assert err < 1e-11, degree
+        else:
+            assert err > 1e-6
+    index, w = derivative_weights(v)
+    assert index.shape == w.shape == (v.size, 5)
+    assert index[:3, 0].tolist() == [0, 0, 0] and index[-3:, -1].tolist() == [v.size - 1] * 3
+    assert index[5].tolist() == [3, 4, 5, 6, 7]                     # centred inside
+    assert np.allclose(w.sum(axis=1), 0.0, atol=1e-10)              # constants: no slope
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 4])
+def test_short_grids_fall_back_to_the_highest_order_they_allow(n):
+    """n speeds: the tangents are exact for polynomials of degree n - 1 (one speed: zero)."""
+    v = np.array([0.0, 0.7, 1.1, 2.0][:n])
+    c = np.array([0.3 - 0.2j, -1.0, 2.0 + 1j, 0.5][-n:])
+    H = np.polyval(c, v)[:, None, None] * np.ones((1, 3, 3))
     T = hermite_tangents(v, H)
-    assert np.allclose(T[:, 0, 0], -2j + v, atol=1e-13)
-    assert np.allclose(hermite_tangents(v[:2], H[:2])[:, 0, 0], (H[1, 0, 0] - H[0, 0, 0]) / 0.7)
+    exact = np.polyval(np.polyder(c), v) if n > 1 else np.zeros(1)
+    assert np.allclose(T[:, 1, 2], exact, rtol=0, atol=1e-12)
+    if n == 2:
+        assert np.allclose(T[:, 0, 0], (H[1, 0, 0] - H[0, 0, 0]) / 0.7, rtol=0, atol=1e-14)
 
 
 def test_every_interval_is_checked_including_the_last():
     v = speed_grid(10.0, 1.0)
     intervals, at = check_speeds(v)
     assert intervals.tolist() == list(range(10))
-    assert np.allclose(at[-1], [9.25, 9.5, 9.75])
+    assert at.shape == (10, 1) and np.allclose(at[:, 0], np.arange(10) + 0.5)   # midpoints
     sparse, _ = check_speeds(v, check_every=4)
     assert sparse.tolist() == [0, 4, 8, 9]
 
@@ -158,6 +186,31 @@ def test_auto_S_meets_the_tolerance(track, vehicle):
         true = cp.truncation_errors(vehicle, H, v, track.L, [table.S])[0]
         assert true <= tol
     assert table.S < 32
+
+
+def test_raised_S_does_not_redo_the_checks(track, vehicle, monkeypatch):
+    """S='auto' whose pilot speeds chose too few harmonics: the grid is recomputed with more,
+    the checks are computed once, at the final S; the table equals a fixed-S build."""
+    from fst_ros.vehicle import table as tb
+    monkeypatch.setattr(tb, 'choose_S', lambda *a, **k: (4, {}))   # 2.3e-4 W at S = 4
+    sweeps, calls = [], []
+    real = tb.receptance_sweep
+
+    def counting(track, speeds, S, **kw):
+        sweeps.append((len(speeds), S))
+        return real(track, speeds, S, **kw)
+    monkeypatch.setattr(tb, 'receptance_sweep', counting)
+    speeds = speed_grid(40 / 3.6, 10 / 3.6)
+    table = build_table(track, vehicle, speeds, S='auto', tol=1e-4, workers=1,
+                        progress=lambda done, total: calls.append((done, total)))
+    assert table.S == 6 and [r['S'] for r in table.meta['s_selection']['raised']] == [4]
+    assert sweeps == [(5, 4), (5, 6), (4, 6)]
+    assert calls[-1] == (14, 14) and calls[0] == (1, 9)
+    assert all(a[0] < b[0] and a[1] <= b[1] for a, b in zip(calls, calls[1:]))
+    fixed = build_table(track, vehicle, speeds, S=6, workers=1)
+    assert sweeps[-1] == (9, 6)                              # fixed S: one sweep
+    assert np.array_equal(fixed.H, table.H)
+    assert fixed.interpolation_error == table.interpolation_error
 
 
 # -- online solver --------------------------------------------------------------------------
