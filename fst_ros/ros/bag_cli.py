@@ -47,6 +47,8 @@ def format_info(metadata, bag_size):
     """Return the `ros2 bag info` text of a BagMetadata map (``bag_size`` in bytes)."""
     start = (metadata.get('starting_time') or {}).get('nanoseconds_since_epoch', 0)
     duration = (metadata.get('duration') or {}).get('nanoseconds', 0)
+    if not metadata.get('message_count'):
+        start = duration = 0                 # no messages: no time span (not int64 max)
     files = metadata.get('relative_file_paths') or []
     lines = ['',
              'Files:             ' + ('\n' + _INDENT).join(str(f) for f in files),
@@ -74,8 +76,10 @@ def _load_metadata(bag):
         files = [bag / Path(str(f)).name for f in metadata.get('relative_file_paths') or []]
         return metadata, sum(f.stat().st_size for f in files if f.is_file()), None
     reader = bagio.BagReader(bag)
-    note = None if bag.is_file() else f'{bag}: no metadata.yaml, read from the .mcap data'
-    return reader.bag_metadata(), sum(p.stat().st_size for p in reader.files), note
+    notes = [] if bag.is_file() else [f'{bag}: no metadata.yaml, read from the .mcap data']
+    notes += [f'warning: {w}' for w in reader.warnings]     # e.g. truncated mid-write
+    return (reader.bag_metadata(), sum(p.stat().st_size for p in reader.files),
+            '; '.join(notes) or None)
 
 
 def _verify(bag, metadata):

@@ -94,7 +94,15 @@ def play(bag, *, rate=1.0, clock_hz=100.0, topics=None, until_s=None, wait_s=5.0
         if progress:
             print(f'played {sent} messages', file=sys.stderr)
         return 0
-    except KeyboardInterrupt:             # Ctrl-C / SIGINT: stop playing, like ros2 bag play
+    except Exception as exc:              # noqa: BLE001 - see below
+        # Ctrl-C / SIGINT: rclpy's signal handler shuts the context down, so the next publish
+        # raises (RCLError) if KeyboardInterrupt did not come first: stop, like ros2 bag play
+        if context.ok():
+            raise
+        if progress:
+            print(f'stopped after {sent} messages ({type(exc).__name__})', file=sys.stderr)
+        return 0
+    except KeyboardInterrupt:
         if progress:
             print(f'stopped after {sent} messages', file=sys.stderr)
         return 0

@@ -247,6 +247,8 @@ def main(args=None):
         pass
     except (ParameterError, BagError, ParameterException, NameValidationException,
             RCLError) as exc:
+        if not rclpy.ok():                   # SIGINT/SIGTERM shut the context down mid-start
+            return 0
         print(f'predictor: {_one_line(exc)}', file=sys.stderr)
         return 2
     finally:

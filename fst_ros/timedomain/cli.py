@@ -139,6 +139,8 @@ def main(args=None):
     """Run one case from the command line; returns the exit code (0 on success)."""
     args = build_parser().parse_args(args)
     try:                              # every check before the (long) simulation
+        if not (math.isfinite(args.speed) and args.speed >= 0):
+            raise ValueError(f'--speed must be finite and >= 0, got {args.speed:g} km/h')
         track, vehicle = load_params(args)
         profile = make_profile(args, vehicle)
         settings = FESettings(elements_per_slab=args.elements_per_slab,

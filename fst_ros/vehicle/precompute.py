@@ -10,6 +10,7 @@ loaded as it is (its fst_ros version reported if it is another one; --force rebu
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -93,6 +94,10 @@ def main(args=None):
     opts = parser.parse_args(args)
     try:
         track, vehicle = load_track_vehicle(opts.track, opts.vehicle)
+        if not (opts.max_kmh > 0 and opts.step_kmh > 0 and
+                math.isfinite(opts.max_kmh + opts.step_kmh)):
+            raise ValueError(f'--max-kmh and --step-kmh must be positive and finite, got '
+                             f'{opts.max_kmh:g} and {opts.step_kmh:g} km/h')
         speeds = speed_grid(opts.max_kmh / 3.6, opts.step_kmh / 3.6)
     except (ParameterError, ValueError) as exc:
         print(f'fst-precompute: {exc}', file=sys.stderr)

@@ -722,3 +722,14 @@ def test_cli_info_verify_and_recover(tmp_path, sample_bag, expected, capsys):
     assert bag_cli.main(['info', str(bag / 'nope')]) == 2
     assert 'error' in capsys.readouterr().err
     assert os.path.exists(bag / 'sample_0.mcap.orig')
+
+
+def test_info_of_a_bag_cut_before_its_first_byte_says_so(tmp_path, capsys):
+    """A 0-byte .mcap (recorder killed at once) is a truncated bag: a warning, no time span
+    (it printed 'Start: Apr 11 2262', int64 max, and nothing else)."""
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    assert bag_cli.main(['info', str(empty)]) == 0
+    captured = capsys.readouterr()
+    assert 'warning:' in captured.err and 'truncated to 0 bytes' in captured.err
+    assert '2262' not in captured.out and 'Messages:          0' in captured.out

@@ -58,7 +58,7 @@ def test_braking_run(tmp_path):
 
 
 @pytest.mark.parametrize('argv, message', [
-    (['--speed', '-5'], 'v0 must be >= 0'),
+    (['--speed', '-5'], '--speed must be finite and >= 0, got -5 km/h'),
     (['--speed', '80', '--brake', '1', '--accel', '1'], 'not both'),
     (['--speed', '80', '--zeta', '-1'], 'zeta must be >= 0'),
     (['--speed', '80', '--out', '{blocker}/run'], 'Not a directory')])
