@@ -875,9 +875,11 @@ def test_make_demo():
     executable in test_ros2_run_fst_demo; it is not run a third time here.
     """
     assert doc('make demo').argv == ['make', 'demo']
-    proc = subprocess.run(['make', '-n', 'demo'], cwd=REPO, capture_output=True, text=True,
-                          timeout=60, env={k: v for k, v in _env().items()
-                                           if k not in ('FST_VENV', 'MAKEFLAGS')})
+    # --no-print-directory and no MAKE* variables: the same output under `make test`
+    proc = subprocess.run(['make', '--no-print-directory', '-n', 'demo'], cwd=REPO,
+                          capture_output=True, text=True, timeout=60,
+                          env={k: v for k, v in _env().items()
+                               if k not in ('FST_VENV', 'MAKEFLAGS', 'MAKELEVEL', 'MFLAGS')})
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
     assert lines[0] == 'scripts/bootstrap_env.sh'
