@@ -141,7 +141,6 @@ class InputMonitor:
         """Forget the stamp history (after a clock jump); counters stay."""
         self.last_stamp = None       # latest accepted stamp (ns)
         self.last_accept_recv = None  # its receive time (ns)
-        self.offset = None           # stamp - recv of the latest accepted sample (ns)
         self.pending = []            # consecutive agreeing bad stamps: [(stamp, recv, value)]
         self.anchored = []
         self.intervals = deque(maxlen=128)  # recent accepted stamp intervals (ns)
@@ -172,8 +171,8 @@ class InputMonitor:
         if self.last_stamp is None:
             return self._anchor(stamp, recv, ACCEPT)
         offset = stamp - recv
-        if stamp >= self.last_stamp:
-            if offset - self.offset <= self.tolerance:
+        if stamp >= self.last_stamp:       # not far ahead of the previous clock relation?
+            if offset - (self.last_stamp - self.last_accept_recv) <= self.tolerance:
                 self._in_order(stamp, recv)
                 return ACCEPT
         elif self.last_stamp - stamp <= self.tolerance:
@@ -199,7 +198,7 @@ class InputMonitor:
 
     def _anchor(self, stamp, recv, verdict):
         self.reset()
-        self.last_stamp, self.last_accept_recv, self.offset = stamp, recv, stamp - recv
+        self.last_stamp, self.last_accept_recv = stamp, recv
         return verdict
 
     def _in_order(self, stamp, recv):
@@ -216,7 +215,7 @@ class InputMonitor:
             self.intervals.append(interval)
             self._since_estimate += 1
         self.pending = []
-        self.last_stamp, self.last_accept_recv, self.offset = stamp, recv, stamp - recv
+        self.last_stamp, self.last_accept_recv = stamp, recv
 
     def sample_interval(self):
         """The source's sample interval (ns): the 20th percentile of the last 128 stamp
