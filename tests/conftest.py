@@ -49,6 +49,20 @@ def _reserve_domain_id():
     raise RuntimeError('no free ROS domain id in 1..100')
 
 
+@pytest.fixture(scope='session')
+def track():
+    """The reference track parameters (config/track_reference.yaml)."""
+    from fst_ros.track.params import TrackParams
+    return TrackParams.reference()
+
+
+@pytest.fixture(scope='session')
+def vehicle():
+    """The reference half vehicle (config/vehicle_reference.yaml)."""
+    from fst_ros.vehicle.params import VehicleParams
+    return VehicleParams.reference()
+
+
 @pytest.fixture
 def repo_root():
     """Path of the repository checkout."""

@@ -19,9 +19,7 @@ import pytest
 
 from fst_ros.track import continuous, stationary
 from fst_ros.track import periodic_fourier as pf
-from fst_ros.track.params import TrackParams
 from fst_ros.vehicle import dmf
-from fst_ros.vehicle.params import VehicleParams
 
 REPO = Path(__file__).resolve().parents[1]
 KMH = 1 / 3.6
@@ -55,16 +53,6 @@ def _rounds_to(value, printed):
 
 def _check(value, printed, what):
     assert _rounds_to(value, printed), f'README {what}: {printed}, computed {value:.7g}'
-
-
-@pytest.fixture(scope='module')
-def track():
-    return TrackParams.reference()
-
-
-@pytest.fixture(scope='module')
-def vehicle():
-    return VehicleParams.reference()
 
 
 # -- track ---------------------------------------------------------------------------------------

@@ -7,18 +7,6 @@ from fst_ros.timedomain import analysis, exact
 from fst_ros.timedomain import mesh as fe_mesh
 from fst_ros.timedomain.profile import SpeedProfile, kmh
 from fst_ros.timedomain.simulate import FESettings, simulate
-from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.params import VehicleParams
-
-
-@pytest.fixture(scope='module')
-def track():
-    return TrackParams.reference()
-
-
-@pytest.fixture(scope='module')
-def vehicle():
-    return VehicleParams.reference()
 
 
 def test_speed_profile_position_is_the_integral_of_the_speed():

@@ -8,15 +8,9 @@ from fst_ros.timedomain import elements, exact
 from fst_ros.timedomain import mesh as fe_mesh
 from fst_ros.timedomain.profile import SpeedProfile, kmh
 from fst_ros.timedomain.simulate import FESettings, simulate, static_deflection
-from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import VehicleParams
 
 LOAD = 1.0e5  # N
-
-
-@pytest.fixture(scope='module')
-def track():
-    return TrackParams.reference()
 
 
 @pytest.fixture(scope='module')

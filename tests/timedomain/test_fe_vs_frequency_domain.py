@@ -8,7 +8,6 @@ import pytest
 
 from fst_ros.timedomain import SpeedProfile, kmh, settle_time, simulate, steady_state_cycle
 from fst_ros.track import periodic_fourier as pf
-from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.coupling import solve_periodic
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
 from fst_ros.vehicle.params import VehicleParams
@@ -34,11 +33,6 @@ MEASURED = {
 }
 #: each case must agree within this factor of its measured figures
 MARGIN = 3.0
-
-
-@pytest.fixture(scope='module')
-def track():
-    return TrackParams.reference()
 
 
 @pytest.mark.parametrize('speed_kmh, zeta', list(MEASURED))

@@ -5,15 +5,9 @@ import numpy as np
 import pytest
 
 from fst_ros.track import periodic_fourier as pf, stationary
-from fst_ros.track.params import TrackParams
 
 KMH = 1 / 3.6
 S_GRID = np.linspace(0.0, 6.0, 25)
-
-
-@pytest.fixture(scope='module')
-def track():
-    return TrackParams.reference()
 
 
 def test_static_response_is_real_symmetric_periodic(track):

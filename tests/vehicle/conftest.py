@@ -1,19 +1,7 @@
 """Fixtures for the vehicle tests: reference parameters and a small, quickly built table."""
 import pytest
 
-from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.params import VehicleParams
 from fst_ros.vehicle.table import build_table, speed_grid
-
-
-@pytest.fixture(scope='session')
-def track():
-    return TrackParams.reference()
-
-
-@pytest.fixture(scope='session')
-def vehicle():
-    return VehicleParams.reference()
 
 
 @pytest.fixture(scope='session')
