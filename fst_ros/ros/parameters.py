@@ -106,14 +106,20 @@ def physical_parameters(track, vehicle):
     return rows
 
 
-def apply_overrides(track, vehicle, values):
-    """Track/vehicle with ``{'track.EI1': ..., 'vehicle.kH': ...}`` applied (validated)."""
+def _split_physical(values):
+    """({field: value} of track.*, of vehicle.*) from ROS parameter values (kH 0 = unset)."""
     tr, ve = {}, {}
     for key, value in values.items():
         prefix, name = key.split('.', 1)
         (tr if prefix == 'track' else ve)[name] = value
     if ve.get('kH') == 0.0 or (isinstance(ve.get('kH'), float) and math.isnan(ve['kH'])):
         ve['kH'] = None
+    return tr, ve
+
+
+def apply_overrides(track, vehicle, values):
+    """Track/vehicle with ``{'track.EI1': ..., 'vehicle.kH': ...}`` applied (validated)."""
+    tr, ve = _split_physical(values)
     return track.replace(**tr) if tr else track, vehicle.replace(**ve) if ve else vehicle
 
 
@@ -243,10 +249,12 @@ def physical_from_files(params):
 
 
 def physical(values):
-    """(TrackParams, VehicleParams) of validated parameter values (see validate_parameters)."""
-    track, vehicle = physical_from_files(values)
-    return apply_overrides(track, vehicle, {k: v for k, v in values.items()
-                                            if k.startswith(('track.', 'vehicle.'))})
+    """(TrackParams, VehicleParams) of validated parameter values (see validate_parameters,
+    which holds every track.* and vehicle.* field: no file is read again)."""
+    tr, ve = _split_physical({k: v for k, v in values.items()
+                              if k.startswith(('track.', 'vehicle.'))})
+    return (TrackParams.from_dict(tr, source='track.* parameters'),
+            VehicleParams.from_dict(ve, source='vehicle.* parameters'))
 
 
 def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
