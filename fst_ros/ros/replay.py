@@ -65,7 +65,11 @@ class ReplayResult:
 
 def read_params_file(path):
     """The fst_predictor parameters of a ROS 2 parameters file (``/**`` first, then the node's
-    own section, as rcl merges them); ParameterError if unreadable."""
+    own section, as rcl merges them); ParameterError if unreadable.
+
+    Not ``rclpy.parameter.parameter_dict_from_yaml_file``: with a target node it raises for a
+    file that has only a ``/**`` section, and it returns Parameter messages to convert back.
+    """
     doc = read_yaml(path, 'parameters file')
     if not isinstance(doc, dict):
         raise ParameterError(f'{path}: expected "{NODE_NAME}: ros__parameters: ..." mappings')
