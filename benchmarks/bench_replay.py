@@ -10,7 +10,7 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from fst_ros.ros.replay import replay, resolve_parameters
+from fst_ros.predict.replay import replay, resolve_parameters
 
 BAGS = Path(__file__).resolve().parents[1] / 'bags'
 CASES = [('underground_run', {}), ('underground_run_odom', {'input_mode': 'odometry'}),

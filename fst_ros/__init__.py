@@ -1,7 +1,16 @@
 """fst_ros: wheel-rail contact force over discontinuous floating-slab track.
 
-The physics core (:mod:`fst_ros.track`, :mod:`fst_ros.vehicle`) is plain numpy/scipy and never
-imports ROS; :mod:`fst_ros.ros` is the thin rclpy layer on top of it.
+Layers, each importing only those below it (asserted by ``tests/test_layering.py``):
+
+- physics, plain numpy/scipy: :mod:`fst_ros.track` (receptances, layout),
+  :mod:`fst_ros.vehicle` (half vehicle, tables, online solver), :mod:`fst_ros.timedomain`
+  (independent finite-element check), with :mod:`fst_ros.paramset` and :mod:`fst_ros.outputs`;
+- messages and storage, no rclpy: :mod:`fst_ros.msgs` (topic table, CDR codec),
+  :mod:`fst_ros.bag` (rosbag2 MCAP bags);
+- :mod:`fst_ros.predict` (the engine the node and the offline replay share) and
+  :mod:`fst_ros.sim` (the train-run simulator that writes the bundled bags);
+- :mod:`fst_ros.ros`: the only package that imports rclpy (node, QoS, real-time player);
+- :mod:`fst_ros.cli`: every command-line entry point.
 """
 
 __version__ = '0.1.0'

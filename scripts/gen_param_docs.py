@@ -1,7 +1,7 @@
-"""Regenerate msg_docs/parameters.md from fst_ros.ros.parameters (run after changing them)."""
+"""Regenerate msg_docs/parameters.md from fst_ros.predict.parameters (run after changing them)."""
 from pathlib import Path
 
-from fst_ros.ros.parameters import node_parameters, physical_parameters
+from fst_ros.predict.parameters import node_parameters, physical_parameters
 from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import VehicleParams
 
@@ -14,7 +14,7 @@ in `track_file` / `vehicle_file` (`config/track_reference.yaml`,
 `config/vehicle_reference.yaml`) and override them when given.
 
 **Validation.** The node and `fst-replay` check every parameter through one validator
-(`fst_ros.ros.parameters.validate_parameters`) with the same one-line messages, and stop
+(`fst_ros.predict.parameters.validate_parameters`) with the same one-line messages, and stop
 with exit code 2 on: an unknown name (with the closest known name as a hint; rclpy's own
 `use_sim_time`, `start_type_description_service` and `qos_overrides.*` are left to rclpy), a
 wrong type (an integer literal such as `320` is accepted for a double parameter; `2.5` is not

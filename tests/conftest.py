@@ -95,3 +95,12 @@ def ros_domain_id_factory(monkeypatch):
     yield make
     for sock in held:
         sock.close()
+
+
+@pytest.fixture(scope='session')
+def small_table_file(tmp_path_factory, track, vehicle):
+    """A 0-90 km/h (5 km/h steps), S = 8 table for the reference parameters, on disk."""
+    from fst_ros.vehicle.table import build_table, speed_grid
+    table = build_table(track, vehicle,
+                        speed_grid(90 / 3.6, 5 / 3.6), S=8, workers=2)
+    return table.save(tmp_path_factory.mktemp('table') / 'small.npz')

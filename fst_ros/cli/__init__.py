@@ -1,0 +1,1 @@
+"""Command-line entry points of fst_ros (console scripts in setup.py)."""

@@ -37,7 +37,7 @@ def main(args=None):
     if out.exists():
         import shutil
         shutil.rmtree(out)
-    from fst_ros.ros import replay
+    from fst_ros.cli import replay
     argv = [str(bags / BAG), '--out', str(out), '--layout',
             str(bags / 'layouts' / f'{BAG}.yaml')]
     if opts.no_progress:

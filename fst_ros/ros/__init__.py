@@ -1,1 +1,1 @@
-"""The thin ROS 2 layer of fst_ros: rclpy node, rosbag2 MCAP logging and replay."""
+"""The rclpy layer: the predictor node, QoS profiles and the real-time bag player."""

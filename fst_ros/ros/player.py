@@ -11,21 +11,10 @@ from __future__ import annotations
 import sys
 import time
 
-from fst_ros.ros.bagio import BagError, BagReader, message_class
+from fst_ros.bag.bagio import BagError, BagReader, message_class
+from fst_ros.ros.qos import CLOCK_QOS, playback_qos
 
 CLOCK_TOPIC = '/clock'
-
-
-def _qos(profiles):
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
-    p = (profiles or [{}])[0]
-    reliability = (ReliabilityPolicy.BEST_EFFORT if p.get('reliability') == 'best_effort'
-                   else ReliabilityPolicy.RELIABLE)
-    durability = (DurabilityPolicy.TRANSIENT_LOCAL if p.get('durability') == 'transient_local'
-                  else DurabilityPolicy.VOLATILE)
-    depth = int(p.get('depth') or 10)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, 10),
-                      reliability=reliability, durability=durability)
 
 
 def play(bag, *, rate=1.0, clock_hz=100.0, topics=None, until_s=None, wait_s=5.0,
@@ -37,7 +26,6 @@ def play(bag, *, rate=1.0, clock_hz=100.0, topics=None, until_s=None, wait_s=5.0
     initialised rclpy Context) or initialises the default one from the environment.
     """
     import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     if not rate > 0:
         print(f'fst-replay: --rate must be > 0, got {rate}', file=sys.stderr)
@@ -56,10 +44,9 @@ def play(bag, *, rate=1.0, clock_hz=100.0, topics=None, until_s=None, wait_s=5.0
     try:
         infos = {t.name: t for t in reader.topics() if topics is None or t.name in topics}
         pubs = {name: node.create_publisher(message_class(t.type), name,
-                                            _qos(t.offered_qos_profiles))
+                                            playback_qos(t.offered_qos_profiles))
                 for name, t in infos.items()}
-        clock = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        clock = node.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline and not all(p.get_subscription_count()
                                                       for p in pubs.values()):

@@ -4,7 +4,7 @@ Subscribes to the train's speed and position (or one odometry topic), predicts t
 contact force and the rail displacement under the wheel with the online solver over a
 precomputed harmonic table, publishes them, reports /diagnostics and optionally records its
 inputs and outputs to a rosbag2 MCAP bag. Topics, frames, QoS and parameters: msg_docs/.
-The callbacks only convert messages and call :class:`fst_ros.ros.engine.PredictorEngine`.
+The callbacks only convert messages and call :class:`fst_ros.predict.engine.PredictorEngine`.
 """
 from __future__ import annotations
 
@@ -25,26 +25,15 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from fst_ros.paramset import ParameterError
-from fst_ros.ros import messages as m
-from fst_ros.ros.bagio import BagError
-from fst_ros.ros.engine import PredictorEngine, engine_config
+from fst_ros.msgs import payloads as m
+from fst_ros.msgs.topics import TOPICS
+from fst_ros.bag.bagio import BagError
+from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
-from fst_ros.ros.parameters import (NODE_NAME, load_table, node_parameters, physical,
+from fst_ros.predict.parameters import (NODE_NAME, load_table, node_parameters, physical,
                                     physical_parameters, validate_parameters)
 
 RCLError = _rclpy.RCLError        #: rcl's errors (malformed --ros-args, invalid names)
-
-#: (topic, message type, direction) of everything the node uses; names are relative
-#: (namespace- and remap-friendly) except /diagnostics.
-TOPICS = {
-    'speed': ('speed', m.SPEED_TYPE, 'in'),
-    'position': ('position', m.POSITION_TYPE, 'in'),
-    'odometry': ('odom', m.ODOMETRY_TYPE, 'in'),
-    'force': ('contact_force', m.FORCE_TYPE, 'out'),
-    'displacement': ('rail_displacement', m.DISPLACEMENT_TYPE, 'out'),
-    'diagnostics': ('/diagnostics', m.DIAGNOSTICS_TYPE, 'out'),
-}
-
 
 def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
     text = f'{desc} [{unit}]' if unit and unit != '-' else desc
@@ -69,22 +58,22 @@ class PredictorNode(Node):
         self.table, self.table_path = self._load_table(track, vehicle)
         self.engine = PredictorEngine(self.table, config, table_path=self.table_path)
         self.frame = self.p['track_frame']
-        self.pub_force = self.create_publisher(WrenchStamped, TOPICS['force'][0], OUTPUT_QOS)
-        self.pub_disp = self.create_publisher(PointStamped, TOPICS['displacement'][0],
+        self.pub_force = self.create_publisher(WrenchStamped, TOPICS['force'].name, OUTPUT_QOS)
+        self.pub_disp = self.create_publisher(PointStamped, TOPICS['displacement'].name,
                                               OUTPUT_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS['diagnostics'][0],
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS['diagnostics'].name,
                                               OUTPUT_QOS)
         qos = input_qos(self.p['input_reliability'])
         self.bag = None
         if self.p['record_bag']:
             self._open_bag(qos)
         if self.p['input_mode'] == 'odometry':
-            self.create_subscription(Odometry, TOPICS['odometry'][0], self._on_odometry, qos,
+            self.create_subscription(Odometry, TOPICS['odometry'].name, self._on_odometry, qos,
                                      raw=True)
         else:
-            self.create_subscription(TwistStamped, TOPICS['speed'][0], self._on_speed, qos,
+            self.create_subscription(TwistStamped, TOPICS['speed'].name, self._on_speed, qos,
                                      raw=True)
-            self.create_subscription(PointStamped, TOPICS['position'][0], self._on_position,
+            self.create_subscription(PointStamped, TOPICS['position'].name, self._on_position,
                                      qos, raw=True)
         self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -108,7 +97,7 @@ class PredictorNode(Node):
         rclpy would refuse an integer literal for a double parameter and ignore unknown
         names; the requested values are therefore read from the node's overrides (the
         ``-p`` arguments and params files rclpy has merged for this node) and validated by
-        :func:`fst_ros.ros.parameters.validate_parameters` first.
+        :func:`fst_ros.predict.parameters.validate_parameters` first.
         """
         requested = {name: p.value for name, p in self._parameter_overrides.items()}
         values = validate_parameters(requested)
@@ -135,14 +124,14 @@ class PredictorNode(Node):
                           progress=progress)
 
     def _open_bag(self, input_qos_profile):
-        from fst_ros.ros.bagio import BagWriter
+        from fst_ros.bag.bagio import BagWriter
         self.bag = BagWriter(self.p['record_bag'])
         modes = ('odometry',) if self.p['input_mode'] == 'odometry' else ('speed', 'position')
         for key in modes:
-            self.bag.add_topic(self.resolve_topic_name(TOPICS[key][0]), TOPICS[key][1],
+            self.bag.add_topic(self.resolve_topic_name(TOPICS[key].name), TOPICS[key].type,
                                input_qos_profile)
         for key in ('force', 'displacement', 'diagnostics'):
-            self.bag.add_topic(self.resolve_topic_name(TOPICS[key][0]), TOPICS[key][1],
+            self.bag.add_topic(self.resolve_topic_name(TOPICS[key].name), TOPICS[key].type,
                                OUTPUT_QOS)
         self.get_logger().info(f'recording to {self.p["record_bag"]}')
 
@@ -177,7 +166,7 @@ class PredictorNode(Node):
     def _record(self, key, data, log_time, publish_time=None):
         if self.bag is None or log_time == 0:     # sim time before the first /clock: drop
             return
-        self.bag.write(self.resolve_topic_name(TOPICS[key][0]), data, log_time,
+        self.bag.write(self.resolve_topic_name(TOPICS[key].name), data, log_time,
                        publish_time if publish_time else log_time)
 
     def _on_speed(self, raw, info):
@@ -273,7 +262,7 @@ def _print_help():
         unit = f' [{row.unit}]' if row.unit and row.unit != '-' else ''
         print(f'  {row.name} (default {row.default!r}){unit}: {row.description}')
     print('  track.* / vehicle.*: physical parameters (config/*_reference.yaml)')
-    print('\ntopics: ' + ', '.join(f'{t} ({ty}, {d})' for t, ty, d in TOPICS.values()))
+    print('\ntopics: ' + ', '.join(f'{t.name} ({t.type}, {t.direction})' for t in TOPICS.values()))
 
 
 if __name__ == '__main__':

@@ -11,7 +11,7 @@ Conventions: displacements positive downward, contact force positive compressive
 x [m] with slab joints at x = j L, slab phase s = x mod L in [0, L).
 
 Main entry points: :func:`simulate` (a run), :func:`steady_state_cycle` and :func:`dmf`
-(post-processing), :mod:`fst_ros.timedomain.cli` (command line), :mod:`.exact` (reference
+(post-processing), :mod:`fst_ros.cli.timedomain` (command line), :mod:`.exact` (reference
 solutions of the uniform track) and :mod:`.convergence` (refinement studies).
 """
 from fst_ros.timedomain.analysis import SteadyCycle, dmf, mean_force, steady_state_cycle

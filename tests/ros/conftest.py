@@ -1,20 +1,9 @@
-"""Fixtures for the ROS tests: a small harmonic table file, an isolated rclpy context."""
+"""Fixtures for the ROS tests: an isolated rclpy context with a spinning client node."""
 import threading
 import time
 
 import pytest
 
-from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.params import VehicleParams
-from fst_ros.vehicle.table import build_table, speed_grid
-
-
-@pytest.fixture(scope='session')
-def small_table_file(tmp_path_factory):
-    """A 0-90 km/h (5 km/h steps), S = 8 table for the reference parameters, on disk."""
-    table = build_table(TrackParams.reference(), VehicleParams.reference(),
-                        speed_grid(90 / 3.6, 5 / 3.6), S=8, workers=2)
-    return table.save(tmp_path_factory.mktemp('table') / 'small.npz')
 
 
 class RosHarness:

@@ -2,8 +2,8 @@
 import re
 from pathlib import Path
 
-from fst_ros.ros.parameters import node_parameters, physical_parameters
-from fst_ros.ros.predictor import TOPICS
+from fst_ros.predict.parameters import node_parameters, physical_parameters
+from fst_ros.msgs.topics import TOPICS
 from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import VehicleParams
 
@@ -18,7 +18,7 @@ def _index_rows():
 def test_every_topic_has_a_page_with_its_type():
     rows = _index_rows()
     documented = {(topic, typ, direction) for topic, typ, direction, _ in rows}
-    declared = {(name, typ, direction) for name, typ, direction in TOPICS.values()}
+    declared = {(t.name, t.type, t.direction) for t in TOPICS.values()}
     assert documented == declared
     for topic, typ, _, page in rows:
         text = (DOCS / page).read_text()

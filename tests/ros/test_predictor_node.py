@@ -15,7 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from fst_ros.ros.engine import EngineConfig, PredictorEngine  # noqa: E402
+from fst_ros.predict.engine import EngineConfig, PredictorEngine  # noqa: E402
 from fst_ros.vehicle.online import SolverConfig  # noqa: E402
 from fst_ros.vehicle.table import HarmonicTable  # noqa: E402
 
@@ -195,7 +195,7 @@ def test_installed_executable_publishes_records_and_stops_cleanly(ros, ros_domai
 
 
 def test_killed_node_leaves_a_recoverable_bag(ros, ros_domain_id, small_table_file, tmp_path):
-    from fst_ros.ros.bagio import BagReader, recover
+    from fst_ros.bag.bagio import BagReader, recover
     bag = tmp_path / 'killed'
     proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
                              f'record_bag:={bag}', 'input_reliability:=reliable')
@@ -224,7 +224,7 @@ def test_help_lists_every_parameter():
     exe = Path(sys.executable).with_name('predictor')
     out = subprocess.run([str(exe), '--help'], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0
-    from fst_ros.ros.parameters import node_parameters
+    from fst_ros.predict.parameters import node_parameters
     for row in node_parameters():
         assert row.name in out.stdout
 
@@ -260,7 +260,7 @@ def test_odometry_input_and_topic_remapping(ros, small_table_file):
 
 
 def test_sigterm_closes_the_bag_cleanly(ros_domain_id, small_table_file, tmp_path):
-    from fst_ros.ros.bagio import BagReader
+    from fst_ros.bag.bagio import BagReader
     bag = tmp_path / 'term'
     proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
                              f'record_bag:={bag}', 'diagnostics_period_s:=0.2')

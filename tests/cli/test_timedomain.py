@@ -6,11 +6,11 @@ import sys
 import numpy as np
 import pytest
 
-from fst_ros.timedomain import cli
+from fst_ros.cli import timedomain as cli
 
 
 def test_help_runs_as_a_module():
-    proc = subprocess.run([sys.executable, '-m', 'fst_ros.timedomain.cli', '--help'],
+    proc = subprocess.run([sys.executable, '-m', 'fst_ros.cli.timedomain', '--help'],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert 'usage: fst-timedomain' in proc.stdout

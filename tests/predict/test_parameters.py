@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from fst_ros.paramset import ParameterError
-from fst_ros.ros import predictor, replay
-from fst_ros.ros.parameters import validate_parameters
+from fst_ros.cli import replay
+from fst_ros.ros import predictor
+from fst_ros.predict.parameters import validate_parameters
 
 pytestmark = pytest.mark.ros
 

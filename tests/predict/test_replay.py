@@ -13,8 +13,9 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
-from fst_ros.ros.bagio import BagError, BagReader
-from fst_ros.ros.replay import main, replay, resolve_parameters
+from fst_ros.bag.bagio import BagError, BagReader
+from fst_ros.cli.replay import main
+from fst_ros.predict.replay import replay, resolve_parameters
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
 CASES = {'underground_run': {}, 'underground_run_odom': {'input_mode': 'odometry'},
@@ -104,7 +105,7 @@ def test_replay_is_deterministic_to_the_byte(tmp_path, small_table_file):
 
 def test_truncated_bag_replays_what_it_holds(tmp_path, small_table_file):
     """A bag that ends mid-write (killed recorder): the complete chunks are replayed."""
-    from fst_ros.ros.bagio import BagWriter
+    from fst_ros.bag.bagio import BagWriter
     src = tmp_path / 'cut'
     reader = BagReader(BAGS / 'underground_run')
     with BagWriter(src, chunk_size=32_768, flush_period_s=None) as w:
@@ -167,7 +168,7 @@ def test_live_node_fed_the_bag_matches_the_replay(name, rate, until, tmp_path,
     node = subprocess.Popen(args, env=_env(ros_domain_id), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
-        player = subprocess.run([sys.executable, '-m', 'fst_ros.ros.replay', str(BAGS / name),
+        player = subprocess.run([sys.executable, '-m', 'fst_ros.predict.replay', str(BAGS / name),
                                  '--rate', str(rate), '--no-progress']
                                 + (['--until-s', str(until)] if until else []),
                                 env=_env(ros_domain_id), capture_output=True, text=True,
@@ -193,9 +194,9 @@ def _stamp_fault_bag(path, runs):
     from geometry_msgs.msg import TwistStamped
     from rclpy.serialization import serialize_message
 
-    from fst_ros.ros import cdr
-    from fst_ros.ros.bagio import BagWriter
-    from fst_ros.ros.messages import POSITION_TYPE, SPEED_TYPE
+    from fst_ros.msgs import cdr
+    from fst_ros.bag.bagio import BagWriter
+    from fst_ros.msgs.topics import POSITION_TYPE, SPEED_TYPE
     log = 1_700_000_000 * 10 ** 9
     with BagWriter(path, flush_period_s=None) as w:
         w.add_topic('/speed', SPEED_TYPE)

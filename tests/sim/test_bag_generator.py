@@ -1,4 +1,4 @@
-"""The bundled train-run bags (bags/) and their generator fst_ros.ros.trainrun.
+"""The bundled train-run bags (bags/) and their generator fst_ros.sim.trainrun.
 
 Every bag is read back by independent readers (rosbags AnyReader without a default typestore,
 mcap's reader, rclpy's deserialiser) and checked against metadata.yaml, the generator's own
@@ -19,8 +19,8 @@ import yaml
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from fst_ros.ros import trainrun
-from fst_ros.ros.trainrun import ProfileBuilder, SpeedSensor
+from fst_ros.sim import trainrun
+from fst_ros.sim.trainrun import ProfileBuilder, SpeedSensor
 
 REPO = Path(__file__).resolve().parents[2]
 BAGS = REPO / 'bags'
@@ -192,7 +192,7 @@ def test_stamps_increase_rates_latency_publish_time(name):
 @pytest.mark.parametrize('name', NAMES)
 def test_cdr_is_what_rclpy_reads_and_writes(name):
     from rclpy.serialization import deserialize_message, serialize_message
-    from fst_ros.ros.bagio import BagReader, message_class
+    from fst_ros.bag.bagio import BagReader, message_class
     msgs, _ = bundled(name)
     reader = BagReader(BAGS / name)
     seen = {}
@@ -355,7 +355,7 @@ def test_bags_are_reproducible_byte_for_byte(generated, tmp_path):
     first, _ = generated
     second = tmp_path / 'again'
     env = dict(os.environ, PYTHONHASHSEED='12345')
-    proc = subprocess.run([sys.executable, '-m', 'fst_ros.ros.trainrun', '--out', str(second),
+    proc = subprocess.run([sys.executable, '-m', 'fst_ros.sim.trainrun', '--out', str(second),
                            '--no-progress'], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
@@ -426,7 +426,7 @@ def test_tachometer_reads_zero_at_standstill_and_quantises():
 
 
 def test_unwritable_output_is_a_one_line_error(tmp_path, capsys):
-    from fst_ros.ros.trainrun import main
+    from fst_ros.sim.trainrun import main
     blocker = tmp_path / 'file'
     blocker.write_text('x')
     assert main(['--out', str(blocker / 'bags'), '--no-progress']) == 2

@@ -7,15 +7,7 @@ from __future__ import annotations
 
 import math
 
-from fst_ros.ros import cdr
-
-SPEED_TYPE = 'geometry_msgs/msg/TwistStamped'
-POSITION_TYPE = 'geometry_msgs/msg/PointStamped'
-ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
-FORCE_TYPE = 'geometry_msgs/msg/WrenchStamped'
-DISPLACEMENT_TYPE = 'geometry_msgs/msg/PointStamped'
-DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
-
+from fst_ros.msgs import cdr
 
 def output_payloads(out, frame_id):
     """Serialized (WrenchStamped, PointStamped) of a prediction, the bytes that are published.

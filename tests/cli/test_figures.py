@@ -3,7 +3,7 @@ import csv
 
 import numpy as np
 
-from fst_ros.track.figures import main
+from fst_ros.cli.figures import main
 
 
 def _read(path):

@@ -54,6 +54,7 @@ from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, M
                           SummaryOffset)
 
 from fst_ros import __version__
+from fst_ros.msgs.topics import DEFAULT_QOS
 
 __all__ = [
     'BagError', 'BagMessage', 'BagReader', 'BagWriter', 'DecodedMessage', 'RecoverReport',
@@ -192,13 +193,6 @@ _POLICIES = {
 _DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
 _NS_PER_S = 1_000_000_000
 
-#: rmw_qos_profile_default (what a plain ``create_publisher(..., 10)`` offers), v9 form
-DEFAULT_QOS = {
-    'history': 'keep_last', 'depth': 10, 'reliability': 'reliable', 'durability': 'volatile',
-    'deadline': {'sec': 0, 'nsec': 0}, 'lifespan': {'sec': 0, 'nsec': 0},
-    'liveliness': 'system_default', 'liveliness_lease_duration': {'sec': 0, 'nsec': 0},
-    'avoid_ros_namespace_conventions': False,
-}
 
 
 def _duration_dict(duration):

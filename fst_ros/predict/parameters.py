@@ -185,7 +185,7 @@ def check_output_directory(path, what):
     if path.is_dir() and any(path.iterdir()):
         raise ParameterError(f'{what} {path}: exists and is not empty (a bag is never '
                              f'overwritten; choose a new directory)')
-    from fst_ros.cli.common import out_dir
+    from fst_ros.outputs import out_dir
     try:
         out_dir(path)
     except ParameterError as exc:

@@ -2,9 +2,9 @@
 
 Examples::
 
-    python -m fst_ros.timedomain.cli --speed 80 --out out/td80
-    python -m fst_ros.timedomain.cli --speed 80 --brake 1.0 --out out/td_brake
-    python -m fst_ros.timedomain.cli --speed 300 --zeta 0.5 --joints continuous
+    python -m fst_ros.cli.timedomain --speed 80 --out out/td80
+    python -m fst_ros.cli.timedomain --speed 80 --brake 1.0 --out out/td_brake
+    python -m fst_ros.cli.timedomain --speed 300 --zeta 0.5 --joints continuous
 """
 from __future__ import annotations
 

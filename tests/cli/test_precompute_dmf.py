@@ -8,6 +8,7 @@ import numpy as np
 import fst_ros
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings
+from fst_ros.cli import dmf as dmf_cli, precompute as precompute_cli
 from fst_ros.vehicle import dmf, precompute
 from fst_ros.vehicle import table as tb
 from fst_ros.vehicle.params import VehicleParams
@@ -18,26 +19,26 @@ def test_precompute_builds_then_reuses(tmp_path, capsys):
     out = tmp_path / 'table.npz'
     args = ['--out', str(out), '--max-kmh', '30', '--step-kmh', '10', '--S', '4',
             '--no-progress', '--workers', '1']
-    assert precompute.main(args) == 0
+    assert precompute_cli.main(args) == 0
     first = capsys.readouterr().out
     assert 'built' in first and out.is_file()
     table = HarmonicTable.load(out)
     assert table.S == 4 and np.allclose(table.speeds * 3.6, [0, 10, 20, 30])
-    assert precompute.main(args) == 0
+    assert precompute_cli.main(args) == 0
     assert 'loaded' in capsys.readouterr().out          # second run: from the file
     out.write_bytes(out.read_bytes()[:200])             # damage it: rebuilt with a reason
-    assert precompute.main(args) == 0
+    assert precompute_cli.main(args) == 0
     assert 'rebuilding' in capsys.readouterr().out
     HarmonicTable.load(out)
 
 
 def test_precompute_rejects_bad_arguments(tmp_path, capsys):
-    assert precompute.main(['--out', str(tmp_path / 'x.npz'), '--max-kmh', '-5']) == 2
+    assert precompute_cli.main(['--out', str(tmp_path / 'x.npz'), '--max-kmh', '-5']) == 2
     assert 'positive' in capsys.readouterr().err
 
 
 def test_dmf_cli_writes_curves(tmp_path):
-    assert dmf.main(['--out', str(tmp_path), '--max-kmh', '200', '--step-kmh', '50', '--S', '8',
+    assert dmf_cli.main(['--out', str(tmp_path), '--max-kmh', '200', '--step-kmh', '50', '--S', '8',
                      '--no-progress', '--workers', '1']) == 0
     with open(tmp_path / 'dmf_vs_speed.csv') as fh:
         rows = list(csv.DictReader(fh))
@@ -130,13 +131,13 @@ def test_unwritable_outputs_are_refused_before_any_work(tmp_path, capsys):
     blocker = tmp_path / 'file'
     blocker.write_text('x')
     t0 = time.perf_counter()
-    assert precompute.main(['--out', str(blocker / 't.npz'), '--max-kmh', '10',
+    assert precompute_cli.main(['--out', str(blocker / 't.npz'), '--max-kmh', '10',
                             '--no-progress']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'cannot write there' in err[0]
-    assert precompute.main(['--out', str(tmp_path), '--no-progress']) == 2
+    assert precompute_cli.main(['--out', str(tmp_path), '--no-progress']) == 2
     assert 'is a directory' in capsys.readouterr().err
-    assert dmf.main(['--out', str(blocker / 'dmf'), '--no-progress']) == 2
+    assert dmf_cli.main(['--out', str(blocker / 'dmf'), '--no-progress']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'cannot write there' in err[0]
     assert time.perf_counter() - t0 < 5.0            # refused at once, nothing computed

@@ -1,7 +1,7 @@
 """Simulated recorded train runs: kinematic profile, sensor models and rosbag2 bags.
 
 A run is what the train's own sensors report while it runs along the line, written as a
-rosbag2 MCAP bag (:class:`fst_ros.ros.bagio.BagWriter`) with the topics the predictor reads:
+rosbag2 MCAP bag (:class:`fst_ros.bag.bagio.BagWriter`) with the topics the predictor reads:
 
 - ``/speed`` (``geometry_msgs/msg/TwistStamped``, frame ``track``): ``twist.linear.x`` = the
   measured speed along increasing chainage in m/s (negative towards decreasing chainage);
@@ -43,7 +43,7 @@ ros_distro is fixed).  Messages are encoded to CDR here with zero padding
 (:func:`encode_sample`), because ``rclpy.serialization.serialize_message`` leaves CDR
 alignment padding uninitialised (it differs between processes).
 
-The bundled bags are written by ``python -m fst_ros.ros.trainrun --out bags``
+The bundled bags are written by ``python -m fst_ros.sim.trainrun --out bags``
 (:func:`make_bags`, :func:`run_specs`); each track layout goes to
 ``<out>/layouts/<run>.yaml`` (``sections: [{name, start_m, end_m, joint_m}]``, slab length
 6 m) and the faults of a faulty run to ``<out>/layouts/<run>_faults.yaml``.
@@ -64,7 +64,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from fst_ros.ros.bagio import BagError, BagWriter, type_description_hash
+from fst_ros.bag.bagio import BagError, BagWriter, type_description_hash
 
 __all__ = [
     'Fault', 'FaultSpec', 'KinematicProfile', 'LayoutSection', 'PositionSensor',
@@ -789,7 +789,7 @@ def layout_yaml(spec):
 
     Format: ``sections: [{name, start_m, end_m, joint_m}]``, as the predictor's layout_file.
     """
-    lines = [f'# Track layout of the bag {spec.name} (written by fst_ros.ros.trainrun).',
+    lines = [f'# Track layout of the bag {spec.name} (written by fst_ros.sim.trainrun).',
              f'# Floating-slab sections, chainage in m; slab length {SLAB_LENGTH_M:g} m; joint_m '
              '= chainage of one slab joint.',
              'sections:']
@@ -801,7 +801,7 @@ def layout_yaml(spec):
 
 def faults_yaml(record):
     """Return the YAML text listing a run's injected faults (times in s and int ns)."""
-    head = (f'# Faults injected into the bag {record.spec.name} (fst_ros.ros.trainrun).\n'
+    head = (f'# Faults injected into the bag {record.spec.name} (fst_ros.sim.trainrun).\n'
             '# t_s: seconds after start_ns of the sample hit (gap: its start); value: nan -,\n'
             '# absurd_speed m/s, position_jump m (kept to the end), gap length s,\n'
             '# out_of_order delivery delay s; note: the wrong frame_id.\n')
@@ -942,7 +942,7 @@ def make_bags(out_dir='bags', only=None, progress=False):
     for name in names:
         spec = specs[name]
         record = simulate(spec)
-        custom = {'generator': 'fst_ros.ros.trainrun', 'run': name, 'seed': str(spec.seed),
+        custom = {'generator': 'fst_ros.sim.trainrun', 'run': name, 'seed': str(spec.seed),
                   'layout': spec.layout_file}
         counts = write_run(out / name, record.samples, speed_var=spec.speed.noise_mps ** 2,
                            position_var=spec.position.noise_m ** 2, custom_data=custom,
@@ -970,7 +970,7 @@ def main(args=None):
                         help=f'write only this run (repeatable): {", ".join(names)}')
     parser.add_argument('--no-progress', action='store_true', help='no progress bars')
     opts = parser.parse_args(args)
-    from fst_ros.cli.common import out_dir
+    from fst_ros.outputs import out_dir
     from fst_ros.paramset import ParameterError
     try:
         out_dir(opts.out)

@@ -4,7 +4,8 @@ import math
 import pytest
 
 from fst_ros.paramset import ParameterError
-from fst_ros.ros.engine import EngineConfig, PredictorEngine, TrackLayout
+from fst_ros.predict.engine import EngineConfig, PredictorEngine
+from fst_ros.track.layout import TrackLayout
 from fst_ros.vehicle.table import HarmonicTable
 
 S = 10 ** 9
@@ -81,7 +82,7 @@ def _twist(stamp, v, frame='track'):
 
 
 def _point(stamp, x, frame='track'):
-    from fst_ros.ros import cdr
+    from fst_ros.msgs import cdr
     return cdr.point_stamped(stamp, frame, (x, 0.0, 0.0))
 
 
@@ -179,7 +180,7 @@ def test_status_recovers_after_one_glitch_and_totals_stay(engine):
 
 
 def test_a_huge_rejected_frame_is_echoed_short(engine):
-    from fst_ros.ros.messages import diagnostics_payload
+    from fst_ros.msgs.payloads import diagnostics_payload
     _run(engine, 5)
     t = T0 + 5 * DT
     engine.feed('speed', _twist(t, 10.0, frame='f' * 100_000), t)

@@ -7,7 +7,7 @@ from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 
-from fst_ros.ros import cdr
+from fst_ros.msgs import cdr
 
 
 def _stamp(msg, rng):

@@ -1,4 +1,4 @@
-"""fst_ros.ros.bagio writes rosbag2 (Jazzy) MCAP bags that independent readers accept.
+"""fst_ros.bag.bagio writes rosbag2 (Jazzy) MCAP bags that independent readers accept.
 
 Verified with rosbags AnyReader (no default typestore: types from the embedded schema text),
 mcap + mcap-ros2-support and rclpy; crash safety with a SIGKILLed writer subprocess and with
@@ -27,8 +27,9 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPre
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 
-from fst_ros.ros import bag_cli, bagio
-from fst_ros.ros.bagio import BagError, BagReader, BagWriter
+from fst_ros.bag import bagio
+from fst_ros.cli import bag as bag_cli
+from fst_ros.bag.bagio import BagError, BagReader, BagWriter
 
 BASE = 1_700_000_000_000_000_000
 N = 25
@@ -496,7 +497,7 @@ def test_wall_time_and_flush_close_chunks_on_disk(tmp_path):
 
 CHILD = r'''
 import sys, time
-from fst_ros.ros.bagio import BagWriter
+from fst_ros.bag.bagio import BagWriter
 from geometry_msgs.msg import PointStamped
 from std_msgs.msg import Float64
 w = BagWriter(sys.argv[1], flush_period_s=0.05)
@@ -684,7 +685,7 @@ def test_clear_errors(tmp_path):
 
 
 def test_cli_info_verify_and_recover(tmp_path, sample_bag, expected, capsys):
-    proc = subprocess.run([sys.executable, '-m', 'fst_ros.ros.bag_cli', '--help'],
+    proc = subprocess.run([sys.executable, '-m', 'fst_ros.cli.bag', '--help'],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and 'usage: fst-bag' in proc.stdout
     assert bag_cli.main(['info', str(sample_bag), '--verify']) == 0

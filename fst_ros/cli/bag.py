@@ -3,14 +3,14 @@
 ``fst-bag info BAG [--verify]`` prints what ``ros2 bag info`` prints, from metadata.yaml (a bare
 .mcap: from its summary); ``--verify`` re-counts the records of the .mcap file(s) and reports
 every difference.  ``fst-bag recover BAG`` turns a bag whose writer was killed into a finalised
-one (see :func:`fst_ros.ros.bagio.recover`).
+one (see :func:`fst_ros.bag.bagio.recover`).
 """
 import argparse
 import sys
 import time
 from pathlib import Path
 
-from fst_ros.ros import bagio
+from fst_ros.bag import bagio
 
 _INDENT = ' ' * 19  # width of the longest label, 'Topic information: '
 

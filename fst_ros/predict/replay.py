@@ -2,7 +2,7 @@
 
 Offline (default): the bag's messages are fed in log-time order (= the order the node would
 have received them, with the bag's receive times as the node clock) into the same
-:class:`~fst_ros.ros.engine.PredictorEngine` with the same parameters as the live node, as
+:class:`~fst_ros.predict.engine.PredictorEngine` with the same parameters as the live node, as
 fast as the machine allows, with a progress bar. The output bag (rosbag2 MCAP) holds the
 input topics as recorded, ``/contact_force`` and ``/rail_displacement`` (the bytes the node
 would publish, logged at the input's receive time) and ``/diagnostics`` every
@@ -15,27 +15,29 @@ play --clock``, R times faster than recorded, to drive a live node running with
 """
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from fst_ros.paramset import ParameterError, read_yaml
-from fst_ros.ros import messages as m
-from fst_ros.ros.bagio import BagError, BagReader, BagWriter
-from fst_ros.ros.engine import PredictorEngine, engine_config
-from fst_ros.ros.parameters import (NODE_NAME, check_output_directory, load_table, physical,
+from fst_ros.msgs import payloads as m
+from fst_ros.msgs import topics as msg_topics
+from fst_ros.bag.bagio import BagError, BagReader, BagWriter
+from fst_ros.predict.engine import PredictorEngine, engine_config
+from fst_ros.predict.parameters import (NODE_NAME, check_output_directory, load_table, physical,
                                     validate_parameters)
 
-INPUT_TOPICS = {'separate': {'/speed': m.SPEED_TYPE, '/position': m.POSITION_TYPE},
-                'odometry': {'/odom': m.ODOMETRY_TYPE}}
-OUTPUTS = {'/contact_force': m.FORCE_TYPE, '/rail_displacement': m.DISPLACEMENT_TYPE,
-           '/diagnostics': m.DIAGNOSTICS_TYPE}
+#: the input topics read in each input_mode, {bag topic: (engine input kind, type)}
+INPUT_TOPICS = {mode: {t.absolute: (kind, t.type)
+                       for kind, t in msg_topics.input_topics(mode).items()}
+                for mode in msg_topics.INPUT_MODES}
+#: the node's outputs, {bag topic: type}
+OUTPUTS = {t.absolute: t.type for t in msg_topics.output_topics().values()}
+FORCE_TOPIC = msg_topics.TOPICS['force'].absolute
+DISPLACEMENT_TOPIC = msg_topics.TOPICS['displacement'].absolute
+DIAGNOSTICS_TOPIC = msg_topics.TOPICS['diagnostics'].absolute
 
 
 @dataclass
@@ -99,7 +101,7 @@ def _flatten(params, prefix=''):
 def resolve_parameters(overrides=None, params_file=None):
     """Validated node parameter values (dict): config/predictor.yaml, then a params file, then
     overrides, through the node's own validator
-    (:func:`fst_ros.ros.parameters.validate_parameters`); ParameterError on bad input."""
+    (:func:`fst_ros.predict.parameters.validate_parameters`); ParameterError on bad input."""
     requested = read_params_file(params_file) if params_file else {}
     requested.update(overrides or {})
     if requested.get('record_bag'):
@@ -126,7 +128,7 @@ def replay(bag, out, params, *, progress=None, log=print):
     if missing:
         raise BagError(f'{bag}: no {", ".join(missing)} topic for input_mode={mode} (the bag '
                        f'has {sorted(topics)})')
-    for name, typ in wanted.items():
+    for name, (_, typ) in wanted.items():
         if topics[name].type != typ:
             raise BagError(f'{bag}: topic {name} has type {topics[name].type}, expected {typ}')
     check_output_directory(out, 'output bag')
@@ -139,15 +141,13 @@ def replay(bag, out, params, *, progress=None, log=print):
     writer = BagWriter(out, flush_period_s=None)
     try:
         for name in wanted:
-            writer.add_topic(name, wanted[name], topics[name].offered_qos_profiles)
-        from fst_ros.ros.qos import OUTPUT_QOS
+            writer.add_topic(name, wanted[name][1], topics[name].offered_qos_profiles)
         for name, typ in OUTPUTS.items():
-            writer.add_topic(name, typ, OUTPUT_QOS)
+            writer.add_topic(name, typ, msg_topics.OUTPUT_QOS)
         next_diag = None
         done = 0
         first = last = None
         t_start = time.perf_counter()
-        kinds = {'/speed': 'speed', '/position': 'position', '/odom': 'odometry'}
         for msg in reader.messages(list(wanted)):
             recv = msg.log_time_ns
             if next_diag is None:
@@ -158,11 +158,11 @@ def replay(bag, out, params, *, progress=None, log=print):
                 _diagnostics(writer, engine, next_diag, table)
                 next_diag += period
             writer.write(msg.topic, msg.data, recv, msg.publish_time_ns)
-            out_pred = engine.feed(kinds[msg.topic], msg.data, recv)
+            out_pred = engine.feed(wanted[msg.topic][0], msg.data, recv)
             if out_pred is not None:
                 force, disp = m.output_payloads(out_pred, frame)
-                writer.write('/contact_force', force, recv)
-                writer.write('/rail_displacement', disp, recv)
+                writer.write(FORCE_TOPIC, force, recv)
+                writer.write(DISPLACEMENT_TOPIC, disp, recv)
                 _collect(result, out_pred)
             result.inputs[msg.topic] = result.inputs.get(msg.topic, 0) + 1
             done += 1
@@ -183,7 +183,7 @@ def replay(bag, out, params, *, progress=None, log=print):
 def _diagnostics(writer, engine, now, table):
     data = m.diagnostics_payload(engine.diagnostics(now), now,
                                  f'{NODE_NAME} {table.digest()[:12]}')
-    writer.write('/diagnostics', data, now)
+    writer.write(DIAGNOSTICS_TOPIC, data, now)
 
 
 def _collect(result, out):
@@ -259,7 +259,7 @@ def summary_text(summary):
 
 def plot(result, path, title):
     """PNG of speed, contact force and rail displacement against chainage; returns path."""
-    from fst_ros.cli.common import pyplot
+    from fst_ros.outputs import pyplot
     plt = pyplot()
     a = result.arrays()
     fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
@@ -291,88 +291,3 @@ def plot(result, path, title):
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
-
-
-def main(args=None):
-    """Command line of fst-replay; returns the exit code."""
-    parser = argparse.ArgumentParser(prog='fst-replay', description=__doc__.split('\n')[0])
-    parser.add_argument('bag', help='input bag directory (or .mcap)')
-    parser.add_argument('--out', help='output bag directory (offline replay)')
-    parser.add_argument('--rate', type=float,
-                        help='real-time mode: publish /clock and the topics at this rate')
-    parser.add_argument('--until-s', type=float,
-                        help='real-time mode: stop after this much bag time (s)')
-    parser.add_argument('--layout', help='floating-slab layout YAML (layout_file)')
-    parser.add_argument('--table', help='harmonic table file (table_file)')
-    parser.add_argument('--params-file', help='ROS 2 parameters file for fst_predictor')
-    parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
-                        help='override a node parameter (as --ros-args -p)')
-    parser.add_argument('--no-progress', action='store_true')
-    parser.add_argument('--no-plot', action='store_true')
-    opts = parser.parse_args(args)
-    if opts.rate is not None:
-        from fst_ros.ros.player import play
-        return play(opts.bag, rate=opts.rate, until_s=opts.until_s,
-                    progress=not opts.no_progress)
-    if not opts.out:
-        parser.error('--out OUTBAG is required for the offline replay (or give --rate)')
-    try:
-        overrides = dict(_parse_param(p) for p in opts.param)
-        if opts.layout:
-            overrides['layout_file'] = opts.layout
-        if opts.table:
-            overrides['table_file'] = opts.table
-        params = resolve_parameters(overrides, opts.params_file)
-    except (ParameterError, ValueError, OSError) as exc:
-        print(f'fst-replay: {exc}', file=sys.stderr)
-        return 2
-    from tqdm import tqdm
-    bar = tqdm(desc='replay', unit='msg', disable=opts.no_progress)
-
-    def progress(done, total):
-        bar.total = total
-        bar.update(done - bar.n)
-
-    t0 = time.perf_counter()
-    try:
-        result = replay(opts.bag, opts.out, params, progress=progress,
-                        log=lambda msg: bar.write(msg))
-    except (BagError, ParameterError) as exc:
-        bar.close()
-        print(f'fst-replay: {exc}', file=sys.stderr)
-        return 2
-    elapsed = time.perf_counter() - t0
-    bar.close()
-    out = Path(opts.out)
-    summary = summarize(result)
-    n_in = sum(result.inputs.values())
-    summary['replay'] = dict(
-        seconds_total=elapsed, seconds_loop=result.seconds,
-        messages_per_second=n_in / result.seconds if result.seconds else math.inf,
-        times_real_time=result.bag_seconds / result.seconds if result.seconds else math.inf)
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=True))
-    text = summary_text(summary)
-    (out / 'summary.txt').write_text(text + '\n')
-    if not opts.no_plot and result.force:
-        plot(result, out / 'prediction.png', f'{Path(opts.bag).name}: predicted wheel-rail force')
-    print(text)
-    rep = summary['replay']
-    print(f'wrote {out}/ (bag, summary.json, summary.txt'
-          f'{", prediction.png" if not opts.no_plot else ""}); {n_in} input messages, '
-          f'{rep["messages_per_second"]:.0f} msg/s ({rep["times_real_time"]:.0f} x real time;'
-          f' {elapsed:.2f} s in all)')
-    return 0
-
-
-def _parse_param(text):
-    name, sep, value = text.partition(':=')
-    if not sep:
-        name, sep, value = text.partition('=')
-    if not sep or not name:
-        raise ValueError(f'parameter override must be NAME:=VALUE, got {text!r}')
-    import yaml
-    return name.strip(), yaml.safe_load(value)
-
-
-if __name__ == '__main__':
-    sys.exit(main())
