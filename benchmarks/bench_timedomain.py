@@ -15,7 +15,7 @@ from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.coupling import solve_periodic
 from fst_ros.vehicle.online import OnlineSolver
 from fst_ros.vehicle.params import VehicleParams
-from fst_ros.vehicle.precompute import get_or_build
+from fst_ros.vehicle.cache import get_or_build
 from fst_ros.vehicle.table import speed_grid
 
 

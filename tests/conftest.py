@@ -1,4 +1,5 @@
-"""Shared fixtures: an isolated ROS_DOMAIN_ID per test, the repository root.
+"""Shared fixtures: an isolated ROS_DOMAIN_ID and rclpy context per test, reference parameters,
+a small table, the repository root.
 
 The session is hermetic: before anything is imported or run, every place where fst_ros, ROS 2
 or matplotlib would write under the user's home (the table cache, ``~/.ros`` logs, the
@@ -9,6 +10,8 @@ import os
 import shutil
 import socket
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -104,3 +107,58 @@ def small_table_file(tmp_path_factory, track, vehicle):
     table = build_table(track, vehicle,
                         speed_grid(90 / 3.6, 5 / 3.6), S=8, workers=2)
     return table.save(tmp_path_factory.mktemp('table') / 'small.npz')
+
+
+
+class RosHarness:
+    """An isolated rclpy context, a client node and an executor spinning in a thread."""
+
+    def __init__(self, domain_id):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.rclpy = rclpy
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.client = rclpy.create_node('test_client', context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.client)
+        self.nodes = [self.client]
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def add(self, node):
+        """Spin another node (created with context=self.ctx)."""
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def collect(self, msg_type, topic, qos=10):
+        """Subscribe the client; returns the list receiving the messages."""
+        got = []
+        self.client.create_subscription(msg_type, topic, got.append, qos)
+        return got
+
+    def wait_for(self, predicate, timeout=10.0):
+        """Poll predicate() until true or timeout (s); returns its last value."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            time.sleep(0.01)
+        return predicate()
+
+    def close(self):
+        """Stop spinning, destroy nodes, shut the context down (teardown order of rclpy#968)."""
+        self.executor.shutdown()
+        self.thread.join(timeout=5)
+        for node in self.nodes:
+            node.destroy_node()
+        self.rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.fixture
+def ros(ros_domain_id):
+    """A running :class:`RosHarness` in an isolated domain."""
+    harness = RosHarness(ros_domain_id)
+    yield harness
+    harness.close()

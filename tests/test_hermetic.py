@@ -4,7 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from fst_ros.vehicle.table import cache_dir
+from fst_ros.vehicle.cache import cache_dir
 
 SCRATCH = Path(os.environ['FST_ROS_TEST_SCRATCH'])    # set by tests/conftest.py
 VARS = ('FST_ROS_CACHE', 'ROS_HOME', 'ROS_LOG_DIR', 'MPLCONFIGDIR', 'XDG_CACHE_HOME')
@@ -18,7 +18,7 @@ def test_every_cache_and_log_directory_points_into_the_scratch_directory():
 
 
 def test_subprocesses_inherit_the_scratch_cache():
-    code = 'from fst_ros.vehicle.table import cache_dir; print(cache_dir())'
+    code = 'from fst_ros.vehicle.cache import cache_dir; print(cache_dir())'
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert Path(out).is_relative_to(SCRATCH)

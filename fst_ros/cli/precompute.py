@@ -1,6 +1,6 @@
 """``fst-precompute``: build a harmonic table H(v) (or check the cached one) ahead of the node.
 
-The cache logic is :func:`fst_ros.vehicle.precompute.get_or_build`.
+The cache logic is :func:`fst_ros.vehicle.cache.get_or_build`.
 """
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from pathlib import Path
 from fst_ros.outputs import out_dir
 from fst_ros.paramset import ParameterError
 from fst_ros.vehicle.params import load_track_vehicle
-from fst_ros.vehicle.precompute import get_or_build
-from fst_ros.vehicle.table import cached_table_path, speed_grid
+from fst_ros.vehicle.cache import cached_table_path, get_or_build
+from fst_ros.vehicle.table import speed_grid
 
 
 

@@ -267,7 +267,7 @@ def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
     ``table_file`` the table comes from the cache (``$FST_ROS_CACHE`` or
     ``~/.cache/fst_ros/tables``) and is built there when missing or unusable.
     """
-    from fst_ros.vehicle.precompute import get_or_build
+    from fst_ros.vehicle.cache import get_or_build
     from fst_ros.vehicle.table import HarmonicTable, TableError, speed_grid
     if params.get('table_file'):
         path = params['table_file']

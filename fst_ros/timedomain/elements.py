@@ -9,17 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from fst_ros import hermite
+
 
 def hermite_shape(xi, h):
     """Hermite shape functions at local coordinates ``xi`` in [0, 1] of an element of length
-    ``h`` [m]; returns an array (..., 4) [-, m, -, m] weighting ``(w1, t1, w2, t2)``."""
-    xi = np.asarray(xi, dtype=float)
-    xi2 = xi * xi
-    xi3 = xi2 * xi
-    return np.stack([1.0 - 3.0 * xi2 + 2.0 * xi3,
-                     h * (xi - 2.0 * xi2 + xi3),
-                     3.0 * xi2 - 2.0 * xi3,
-                     h * (xi3 - xi2)], axis=-1)
+    ``h`` [m]; returns an array (..., 4) [-, m, -, m] weighting ``(w1, t1, w2, t2)``
+    (:func:`fst_ros.hermite.basis`)."""
+    return hermite.basis(np.asarray(xi, dtype=float), h)
 
 
 def hermite_shape_dx2(xi, h):

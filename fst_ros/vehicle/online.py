@@ -19,7 +19,6 @@ downward positive; ``position`` is the chainage (m) along the track axis.
 """
 from __future__ import annotations
 
-import bisect
 import enum
 import math
 from dataclasses import dataclass, field
@@ -27,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import get_lapack_funcs
 
+from fst_ros import hermite
 from fst_ros.vehicle.coupling import harmonic_frequencies
 
 
@@ -137,15 +137,10 @@ class _Kernel:
 
     def hermite(self, speed):
         """(interval i, weights (4,)) of the cubic Hermite interpolant at speed (m/s)."""
-        sp = self.speeds
-        if len(sp) == 1:
+        if len(self.speeds) == 1:
             return 0, np.array([1.0, 0.0, 0.0, 0.0])
-        i = min(max(bisect.bisect_right(sp, speed) - 1, 0), len(sp) - 2)
-        h = sp[i + 1] - sp[i]
-        u = (speed - sp[i]) / h
-        u2, u3 = u * u, u * u * u
-        return i, np.array([2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * h, -2 * u3 + 3 * u2,
-                            (u3 - u2) * h])
+        i, u, h = hermite.locate(self.speeds, speed)
+        return i, hermite.basis(float(u), h)
 
     def dynamic_stiffness(self, speed):
         """V(w_n) (N/m) at the harmonics of this speed (same as coupling's function)."""

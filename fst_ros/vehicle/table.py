@@ -50,7 +50,7 @@ non-monotonic speed grid, or a truncated/corrupt file, with a clear :class:`Tabl
 (``table_key``). The cache key (:func:`table_key`, the name of the file under
 :func:`cache_dir`) covers all of these, the parameters, the grid, S (or 'auto' and the
 tolerance) and the file format, so a new fst_ros version or other quadrature settings never
-reuse a cached table: :func:`fst_ros.vehicle.precompute.get_or_build` builds a new one, and
+reuse a cached table: :func:`fst_ros.vehicle.cache.get_or_build` builds a new one, and
 rebuilds a cached file whose recorded key is not the requested one. A table file named by the
 user is loaded as it is: a version other than the running one is not refused, only reported
 (:meth:`HarmonicTable.describe`), since the file is the user's to keep or rebuild.
@@ -69,6 +69,7 @@ from pathlib import Path
 import numpy as np
 
 import fst_ros
+from fst_ros import hermite
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings, harmonic_receptance
 from fst_ros.track.sweep import receptance_sweep
@@ -196,6 +197,7 @@ class HarmonicTable:
         if not np.isfinite(self.H).all():
             raise TableError('H contains NaN or inf')
         self.tangents = hermite_tangents(self.speeds, self.H)
+        self._speed_list = self.speeds.tolist()
 
     # -- identity ---------------------------------------------------------------------------
     @property
@@ -244,19 +246,14 @@ class HarmonicTable:
         v = min(max(float(speed), 0.0), self.max_speed)
         if self.speeds.size == 1:
             return 0, 0.0, 0.0
-        i = int(np.searchsorted(self.speeds, v, side='right') - 1)
-        i = min(max(i, 0), self.speeds.size - 2)
-        h = self.speeds[i + 1] - self.speeds[i]
-        return i, (v - self.speeds[i]) / h, h
+        return hermite.locate(self._speed_list, v)
 
     def hermite_weights(self, speed):
         """Indices and weights: H(v) = sum_k w_k B_k with B = (H_i, T_i, H_i+1, T_i+1)."""
         i, u, h = self.bracket(speed)
         if self.speeds.size == 1:
             return i, np.array([1.0, 0.0, 0.0, 0.0])
-        u2, u3 = u * u, u * u * u
-        return i, np.array([2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * h, -2 * u3 + 3 * u2,
-                            (u3 - u2) * h])
+        return i, hermite.basis(float(u), h)
 
     def receptance(self, speed):
         """H(v) (m/N) by cubic Hermite interpolation in speed (clamped to the grid)."""
@@ -590,23 +587,6 @@ def table_key(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
     return h.hexdigest()
 
 
-def cache_dir():
-    """Directory of cached tables: $FST_ROS_CACHE or ~/.cache/fst_ros/tables."""
-    import os
-    base = os.environ.get('FST_ROS_CACHE')
-    return Path(base) if base else Path.home() / '.cache' / 'fst_ros' / 'tables'
-
-
-def cached_table_path(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
-                      check_every=DEFAULT_CHECK_EVERY):
-    """Path where the table for this request is cached (it may not exist yet).
-
-    The name is a prefix of :func:`table_key` (same arguments).
-    """
-    key = table_key(track, vehicle, speeds, S, tol, settings=settings, check_every=check_every)
-    return cache_dir() / f'h_{key[:20]}.npz'
-
-
 def direct_receptance(table, speed, settings=None):
     """H at an arbitrary speed computed directly (no interpolation), for checks (m/N)."""
     return harmonic_receptance(table.track, speed, table.S, settings=settings).value[0]
@@ -614,6 +594,6 @@ def direct_receptance(table, speed, settings=None):
 
 __all__ = ['CHECK_MARGIN', 'CHECK_POINTS', 'DEFAULT_CHECK_EVERY', 'FORMAT_VERSION',
            'HarmonicTable', 'INTERPOLANT_VERSION', 'TANGENT_ORDER', 'TableError', 'build_table',
-           'cache_dir', 'cached_table_path', 'check_speeds', 'choose_S', 'derivative_weights',
+           'check_speeds', 'choose_S', 'derivative_weights',
            'direct_receptance', 'hermite_tangents', 'interpolation_check', 'interval_error_bounds',
            'running_version', 'speed_grid', 'table_key']

@@ -1,18 +1,34 @@
-"""Build a precomputed harmonic table: ``fst-precompute [--out FILE] ...`` (progress bar).
+"""The table cache: where a harmonic table for a request lives, and load-or-build.
 
-The table holds H(v) on a speed grid with the track and vehicle parameters, their digests, S,
-the quadrature, truncation and interpolation errors (see :mod:`fst_ros.vehicle.table`). The
-speeds are computed in parallel on all cores. Without --out the table goes to the cache that
-the predictor node reads (``$FST_ROS_CACHE`` or ``~/.cache/fst_ros/tables``), under a name
-that changes with the fst_ros version and the quadrature settings; an existing --out file is
-loaded as it is (its fst_ros version reported if it is another one; --force rebuilds it).
+A request (track, vehicle, speed grid, S, tolerance, quadrature settings, interpolation
+checks) has a key (:func:`table_key`) that also covers the file format, the interpolant and
+the running fst_ros version, so a cached table is never reused by other code or settings. The
+cache directory is ``$FST_ROS_CACHE`` or ``~/.cache/fst_ros/tables``. The node, the replay and
+``fst-precompute`` (:mod:`fst_ros.cli.precompute`) all go through :func:`get_or_build`.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-from fst_ros.vehicle.table import DEFAULT_CHECK_EVERY, HarmonicTable, TableError, build_table
-from fst_ros.vehicle.table import cached_table_path, table_key
+from fst_ros.vehicle.table import (DEFAULT_CHECK_EVERY, HarmonicTable, TableError, build_table,
+                                   table_key)
+
+
+def cache_dir():
+    """Directory of cached tables: $FST_ROS_CACHE or ~/.cache/fst_ros/tables."""
+    base = os.environ.get('FST_ROS_CACHE')
+    return Path(base) if base else Path.home() / '.cache' / 'fst_ros' / 'tables'
+
+
+def cached_table_path(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
+                      check_every=DEFAULT_CHECK_EVERY):
+    """Path where the table for this request is cached (it may not exist yet).
+
+    The name is a prefix of :func:`table_key` (same arguments).
+    """
+    key = table_key(track, vehicle, speeds, S, tol, settings=settings, check_every=check_every)
+    return cache_dir() / f'h_{key[:20]}.npz'
 
 
 def get_or_build(track, vehicle, speeds, *, S='auto', tol=1e-4, path=None, settings=None,
