@@ -1,13 +1,15 @@
-"""Direct CDR (XCDR1) reading and writing of the few message layouts the node uses.
+"""Direct CDR (XCDR1) reading and writing of the few message layouts fst_ros uses.
 
 The predictor's hot path needs a handful of numbers from each input message and produces two
-small outputs. Building Python message objects (``deserialize_message``) costs ~50 us per
-message; reading the fields straight out of the serialized bytes costs ~2 us. Layouts follow
-the OMG CDR rules used by rmw (4-byte encapsulation header, then primitives aligned to their
-size relative to the start of the payload; strings as uint32 length including the NUL).
-Both byte orders are read; output is little endian (``00 01 00 00``) with zero padding, so
-the same values always give the same bytes. Equivalence with rclpy's (de)serialisation is
-tested for every layout.
+small outputs; the train-run simulator (:mod:`fst_ros.sim`) writes the input messages of its
+bags (TwistStamped, PointStamped, Odometry) with the same writers. Building Python message
+objects (``deserialize_message``) costs ~50 us per message; reading the fields straight out of
+the serialized bytes costs ~2 us. Layouts follow the OMG CDR rules used by rmw (4-byte
+encapsulation header, then primitives aligned to their size relative to the start of the
+payload; strings as uint32 length including the NUL). Both byte orders are read; output is
+little endian (``00 01 00 00``) with zero padding, so the same values always give the same
+bytes (``rclpy.serialization.serialize_message`` leaves the padding uninitialised).
+Equivalence with rclpy's (de)serialisation is tested for every layout.
 """
 from __future__ import annotations
 
@@ -110,6 +112,31 @@ def wrench_stamped(stamp_ns, frame_id, force, torque=(0.0, 0.0, 0.0)):
 def point_stamped(stamp_ns, frame_id, point):
     """Serialized geometry_msgs/PointStamped (bytes) with point (x, y, z) in m."""
     return _pad_to(_header_bytes(stamp_ns, frame_id), 8) + struct.pack('<3d', *point)
+
+
+def twist_stamped(stamp_ns, frame_id, linear, angular=(0.0, 0.0, 0.0)):
+    """Serialized geometry_msgs/TwistStamped (bytes) with linear (m/s) and angular (rad/s)
+    velocity (x, y, z)."""
+    return (_pad_to(_header_bytes(stamp_ns, frame_id), 8)
+            + struct.pack('<6d', *linear, *angular))
+
+
+_NO_COVARIANCE = (0.0,) * 36
+
+
+def odometry(stamp_ns, frame_id, child_frame_id, position, linear, *,
+             orientation=(0.0, 0.0, 0.0, 1.0), angular=(0.0, 0.0, 0.0),
+             pose_covariance=_NO_COVARIANCE, twist_covariance=_NO_COVARIANCE):
+    """Serialized nav_msgs/Odometry (bytes): pose.pose.position (x, y, z) m and orientation
+    (x, y, z, w) in ``frame_id``; twist.twist.linear (m/s) and angular (rad/s) in
+    ``child_frame_id``; the 6x6 row-major covariances (36 values each) of the pose
+    (m^2, rad^2) and the twist (m^2/s^2, rad^2/s^2)."""
+    if len(pose_covariance) != 36 or len(twist_covariance) != 36:
+        raise ValueError('pose_covariance and twist_covariance need 36 values each')
+    name = child_frame_id.encode('utf-8') + b'\x00'
+    head = _pad_to(_header_bytes(stamp_ns, frame_id), 4) + struct.pack('<I', len(name)) + name
+    return _pad_to(head, 8) + struct.pack('<85d', *position, *orientation, *pose_covariance,
+                                          *linear, *angular, *twist_covariance)
 
 
 class _Writer:

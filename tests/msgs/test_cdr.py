@@ -1,4 +1,5 @@
 """The direct CDR readers/writers agree with rclpy's (de)serialisation, byte order and all."""
+import math
 import random
 import struct
 
@@ -85,3 +86,97 @@ def test_diagnostic_array_writer_matches_rclpy():
                 [(kv.key, kv.value) for kv in st.values]) for st in msg.status]
         assert got == statuses
         assert msg.header.stamp.sec == 1234 and msg.header.stamp.nanosec == 567
+
+
+def _padding(frame_id, child_frame_id=None):
+    """Offsets of the alignment padding bytes of a message that starts with a Header.
+
+    After header.frame_id the next field is 8-aligned (the float64s of TwistStamped and
+    PointStamped) or, for Odometry, 4-aligned (the child_frame_id length), then 8-aligned
+    after child_frame_id; alignment counts from the payload start, offset 4.
+    """
+    def gap(offset, n):
+        return list(range(offset, 4 + -(-(offset - 4) // n) * n))
+
+    end = 16 + len(frame_id.encode()) + 1
+    if child_frame_id is None:
+        return gap(end, 8)
+    child_at = 4 + -(-(end - 4) // 4) * 4
+    return gap(end, 4) + gap(child_at + 4 + len(child_frame_id.encode()) + 1, 8)
+
+
+def _assert_rclpy_bytes(data, msg, padding):
+    """``data`` is rclpy's serialisation of ``msg`` with its padding bytes zeroed."""
+    expected = bytearray(serialize_message(msg))
+    for i in padding:
+        expected[i] = 0
+    assert data == bytes(expected)
+
+
+_VALUES = (0.0, -0.0, 1.0, -17.25, 83.33333333333333, 24800.0, 1e-300, 900.0, math.inf,
+           math.nan)
+
+
+def test_input_writers_equal_rclpy_serialisation_for_every_frame_length():
+    rng = random.Random(5)
+    for n in range(18):
+        for _ in range(8):
+            frame = ('track' + 'x' * n)[:n]
+            t = TwistStamped()
+            stamp, _ = _stamp(t, rng)
+            t.header.frame_id = frame
+            linear = (rng.choice(_VALUES), rng.uniform(-99, 99), 0.0)
+            angular = (rng.uniform(-1, 1), 0.0, rng.choice(_VALUES))
+            (t.twist.linear.x, t.twist.linear.y, t.twist.linear.z) = linear
+            (t.twist.angular.x, t.twist.angular.y, t.twist.angular.z) = angular
+            _assert_rclpy_bytes(cdr.twist_stamped(stamp, frame, linear, angular), t,
+                                _padding(frame))
+            assert cdr.twist_stamped(stamp, frame, linear) == cdr.twist_stamped(
+                stamp, frame, linear, (0.0, 0.0, 0.0))
+            p = PointStamped()
+            stamp, _ = _stamp(p, rng)
+            p.header.frame_id = frame
+            point = (rng.choice(_VALUES), rng.uniform(-1e5, 1e5), rng.uniform(-1, 1))
+            (p.point.x, p.point.y, p.point.z) = point
+            _assert_rclpy_bytes(cdr.point_stamped(stamp, frame, point), p, _padding(frame))
+
+
+def test_odometry_writer_equals_rclpy_serialisation_for_every_frame_length():
+    rng = random.Random(9)
+    for n in range(12):
+        for m in range(12):
+            o = Odometry()
+            stamp, _ = _stamp(o, rng)
+            frame, child = ('track' + 'f' * n)[:n], ('base_link' + 'c' * m)[:m]
+            o.header.frame_id, o.child_frame_id = frame, child
+            position = (rng.choice(_VALUES), rng.uniform(-9, 9), rng.uniform(-9, 9))
+            orientation = tuple(rng.uniform(-1, 1) for _ in range(4))
+            linear = (rng.choice(_VALUES), rng.uniform(-9, 9), 0.0)
+            angular = (0.0, rng.uniform(-1, 1), rng.choice(_VALUES))
+            pose_cov = tuple(rng.uniform(0, 1) for _ in range(36))
+            twist_cov = tuple(rng.choice(_VALUES) for _ in range(36))
+            pose, twist = o.pose.pose, o.twist.twist
+            (pose.position.x, pose.position.y, pose.position.z) = position
+            (pose.orientation.x, pose.orientation.y, pose.orientation.z,
+             pose.orientation.w) = orientation
+            (twist.linear.x, twist.linear.y, twist.linear.z) = linear
+            (twist.angular.x, twist.angular.y, twist.angular.z) = angular
+            o.pose.covariance, o.twist.covariance = list(pose_cov), list(twist_cov)
+            data = cdr.odometry(stamp, frame, child, position, linear, orientation=orientation,
+                                angular=angular, pose_covariance=pose_cov,
+                                twist_covariance=twist_cov)
+            _assert_rclpy_bytes(data, o, _padding(frame, child))
+            back = cdr.read_odometry(data)
+            assert back[:2] == (stamp, frame)
+            assert struct.pack('<2d', *back[2:]) == struct.pack('<2d', position[0], linear[0])
+            # the defaults: identity orientation, zero angular velocity and covariances
+            bare = Odometry()
+            bare.header = o.header
+            bare.child_frame_id = child
+            bare.pose.pose.position = pose.position
+            bare.twist.twist.linear = twist.linear
+            _assert_rclpy_bytes(cdr.odometry(stamp, frame, child, position, linear), bare,
+                                _padding(frame, child))
+    with pytest.raises(ValueError, match='36 values'):
+        cdr.odometry(0, 'track', 'base_link', (0.0,) * 3, (0.0,) * 3,
+                     pose_covariance=(0.0,) * 35)
