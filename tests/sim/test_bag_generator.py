@@ -1,4 +1,4 @@
-"""The bundled train-run bags (bags/) and their generator fst_ros.sim.trainrun.
+"""The bundled train-run bags (bags/) and their generator fst_ros.sim (fst-make-bags).
 
 Every bag is read back by independent readers (rosbags AnyReader without a default typestore,
 mcap's reader, rclpy's deserialiser) and checked against metadata.yaml, the generator's own
@@ -19,12 +19,17 @@ import yaml
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from fst_ros.sim import trainrun
-from fst_ros.sim.trainrun import ProfileBuilder, SpeedSensor
+from fst_ros.bag.bagio import BagError
+from fst_ros.cli.make_bags import main
+from fst_ros.sim.bagfiles import make_bags
+from fst_ros.sim.bundled import run_specs
+from fst_ros.sim.kinematics import ProfileBuilder, speed_change
+from fst_ros.sim.runs import simulate, start_time_ns
+from fst_ros.sim.sensors import SpeedSensor, measure_speed
 
 REPO = Path(__file__).resolve().parents[2]
 BAGS = REPO / 'bags'
-SPECS = trainrun.run_specs()
+SPECS = run_specs()
 NAMES = list(SPECS)
 TYPES = {'/speed': 'geometry_msgs/msg/TwistStamped',
          '/position': 'geometry_msgs/msg/PointStamped', '/odom': 'nav_msgs/msg/Odometry'}
@@ -102,7 +107,7 @@ def _arrays(msgs):
 def generated(tmp_path_factory):
     """(out dir, {name: RunRecord}) of a fresh make_bags run in this process."""
     out = tmp_path_factory.mktemp('gen') / 'bags'
-    return out, trainrun.make_bags(out)
+    return out, make_bags(out)
 
 
 # -- files, counts, types, frames, stamps -----------------------------------------------------
@@ -153,7 +158,7 @@ def test_frames_and_unused_fields(name):
 
 def _generated_faults(name, kind):
     """The faults of run ``name`` of ``kind`` as the generator reports them."""
-    return [f for f in trainrun.simulate(SPECS[name]).faults if f.kind == kind]
+    return [f for f in simulate(SPECS[name]).faults if f.kind == kind]
 
 
 @pytest.mark.parametrize('name', NAMES)
@@ -182,7 +187,7 @@ def test_stamps_increase_rates_latency_publish_time(name):
         rate = spec.position.rate_hz if topic != '/speed' else spec.speed.rate_hz
         period = np.median(np.diff(np.sort(stamps))) / NS
         assert period == pytest.approx(1 / rate, rel=0.01)
-        assert stamps[0] >= trainrun.start_time_ns(spec.start_utc)
+        assert stamps[0] >= start_time_ns(spec.start_utc)
     if not spec.odometry:                             # two sensors, two clocks
         speed = {m.stamp for m in msgs['/speed']}
         assert not speed & {m.stamp for m in msgs['/position']}
@@ -221,7 +226,7 @@ def test_underground_run_physics():
     msgs, _ = bundled('underground_run')
     ts, v, _ = _arrays(msgs['/speed'])
     tp, _, x = _arrays(msgs['/position'])
-    t0 = trainrun.start_time_ns(spec.start_utc) / NS
+    t0 = start_time_ns(spec.start_utc) / NS
     ts, tp = ts - t0, tp - t0
     assert 60 <= v.max() * 3.6 <= 80
     assert np.all(v >= 0)
@@ -277,7 +282,7 @@ def test_high_speed_run_reaches_300_kmh_over_2_km_of_floating_slab():
     x_at_v = np.interp(ts, tp, x)
     on = (x_at_v >= sec['start_m']) & (x_at_v < sec['end_m'])
     assert np.median(kmh[on]) == pytest.approx(300, abs=0.2)
-    _, v_true, _, _ = spec.profile.state(ts[on] - trainrun.start_time_ns(spec.start_utc) / NS)
+    _, v_true, _, _ = spec.profile.state(ts[on] - start_time_ns(spec.start_utc) / NS)
     assert np.all(v_true * 3.6 == pytest.approx(300, abs=1e-9))
     assert spec.profile.max_accel_mps2 <= 0.5 and spec.profile.max_jerk_mps3 <= 1.0
     assert kmh[on].min() >= 299
@@ -292,7 +297,7 @@ def test_faulty_run_has_each_documented_fault_at_its_time(generated):
     name = 'faulty_run'
     spec, record = SPECS[name], generated[1][name]
     msgs, _ = bundled(name)
-    start = trainrun.start_time_ns(spec.start_utc)
+    start = start_time_ns(spec.start_utc)
     documented = _faults(name)
     assert documented == [f.as_dict() for f in record.faults]
     assert len(documented) == len(spec.faults)
@@ -355,7 +360,7 @@ def test_bags_are_reproducible_byte_for_byte(generated, tmp_path):
     first, _ = generated
     second = tmp_path / 'again'
     env = dict(os.environ, PYTHONHASHSEED='12345')
-    proc = subprocess.run([sys.executable, '-m', 'fst_ros.sim.trainrun', '--out', str(second),
+    proc = subprocess.run([sys.executable, '-m', 'fst_ros.cli.make_bags', '--out', str(second),
                            '--no-progress'], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
@@ -368,19 +373,19 @@ def test_bags_are_reproducible_byte_for_byte(generated, tmp_path):
 
 
 def test_cli_only_and_help(tmp_path, capsys):
-    assert trainrun.main(['--out', str(tmp_path), '--only', 'faulty_run', '--no-progress']) == 0
+    assert main(['--out', str(tmp_path), '--only', 'faulty_run', '--no-progress']) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ['faulty_run', 'layouts']
     assert sorted(p.name for p in (tmp_path / 'layouts').iterdir()) == [
         'faulty_run.yaml', 'faulty_run_faults.yaml']
     assert 'faulty_run' in capsys.readouterr().out
     # rewriting replaces the bag; a foreign directory is refused
-    assert trainrun.main(['--out', str(tmp_path), '--only', 'faulty_run', '--no-progress']) == 0
+    assert main(['--out', str(tmp_path), '--only', 'faulty_run', '--no-progress']) == 0
     (tmp_path / 'high_speed_run').mkdir()
     (tmp_path / 'high_speed_run' / 'notes.txt').write_text('mine')
-    with pytest.raises(trainrun.BagError, match='not a bag directory'):
-        trainrun.main(['--out', str(tmp_path), '--only', 'high_speed_run', '--no-progress'])
+    with pytest.raises(BagError, match='not a bag directory'):
+        main(['--out', str(tmp_path), '--only', 'high_speed_run', '--no-progress'])
     with pytest.raises(SystemExit) as exc:
-        trainrun.main(['--help'])
+        main(['--help'])
     assert exc.value.code == 0 and '--only' in capsys.readouterr().out
 
 
@@ -408,7 +413,7 @@ def test_profile_builder_stops_exactly_and_runs_both_ways():
         assert np.abs(tr.j_mps3).max() == pytest.approx(0.9)
         assert tr.v_mps[-1] == 0.0 and tr.a_mps2[-1] == 0.0
     # a small change never reaches the acceleration limit (triangle)
-    segs = trainrun.speed_change(10.0, 10.5, 1.0, 0.8)
+    segs = speed_change(10.0, 10.5, 1.0, 0.8)
     assert len(segs) == 2 and sum(j * d for d, j in segs) == pytest.approx(0.0)
     with pytest.raises(ValueError):
         ProfileBuilder(0.0).change_speed(20.0, 1.0, 0.8).stop_at(100.0, 1.0, 0.8)
@@ -418,7 +423,7 @@ def test_tachometer_reads_zero_at_standstill_and_quantises():
     import random
     prof = ProfileBuilder(0.0).hold(10.0).change_speed(5.0, 1.0, 1.0).cruise_to(200).build()
     t = np.arange(0, int(prof.duration_s * NS), NS // 20)
-    v = trainrun.measure_speed(prof, t, SpeedSensor(), random.Random(1))
+    v = measure_speed(prof, t, SpeedSensor(), random.Random(1))
     still = t < 10 * NS
     assert np.all(v[still] == 0.0) and not np.any(np.signbit(v[still]))
     assert np.allclose(v * 100, np.round(v * 100), atol=1e-9)
@@ -426,7 +431,6 @@ def test_tachometer_reads_zero_at_standstill_and_quantises():
 
 
 def test_unwritable_output_is_a_one_line_error(tmp_path, capsys):
-    from fst_ros.sim.trainrun import main
     blocker = tmp_path / 'file'
     blocker.write_text('x')
     assert main(['--out', str(blocker / 'bags'), '--no-progress']) == 2
