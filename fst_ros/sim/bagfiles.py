@@ -151,6 +151,12 @@ def write_run(bag_dir, samples, *, speed_var=0.0, position_var=0.0, custom_data=
     return counts
 
 
+def _yaml_text(comment, doc):
+    """Return ``comment`` lines as ``# `` comments followed by ``doc`` as block YAML."""
+    head = ''.join(f'# {line}\n' for line in comment)
+    return head + yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
+
+
 def layout_yaml(spec):
     """Return the track layout YAML text of a run (floating-slab sections, chainage in m).
 
@@ -163,14 +169,13 @@ def layout_yaml(spec):
     str
         ``sections: [{name, start_m, end_m, joint_m}]``, the predictor's ``layout_file``.
     """
-    lines = [f'# Track layout of the bag {spec.name} (written by {GENERATOR}).',
-             f'# Floating-slab sections, chainage in m; slab length {SLAB_LENGTH_M:g} m; joint_m '
-             '= chainage of one slab joint.',
-             'sections:']
-    for sec in spec.sections:
-        lines += [f'- name: {sec.name}', f'  start_m: {float(sec.start_m)!r}',
-                  f'  end_m: {float(sec.end_m)!r}', f'  joint_m: {float(sec.joint_m)!r}']
-    return '\n'.join(lines) + '\n'
+    sections = [{'name': s.name, 'start_m': float(s.start_m), 'end_m': float(s.end_m),
+                 'joint_m': float(s.joint_m)} for s in spec.sections]
+    return _yaml_text(
+        [f'Track layout of the bag {spec.name} (written by {GENERATOR}).',
+         f'Floating-slab sections, chainage in m; slab length {SLAB_LENGTH_M:g} m; joint_m = '
+         'chainage of one slab joint.'],
+        {'sections': sections})
 
 
 def faults_yaml(record):
@@ -186,13 +191,13 @@ def faults_yaml(record):
         ``run``, ``start_ns`` and ``faults: [{kind, topic, t_s, stamp_ns, value, note}]``
         (:meth:`fst_ros.sim.faults.Fault.as_dict`; times in s and int ns).
     """
-    head = (f'# Faults injected into the bag {record.spec.name} ({GENERATOR}).\n'
-            '# t_s: seconds after start_ns of the sample hit (gap: its start); value: nan -,\n'
-            '# absurd_speed m/s, position_jump m (kept to the end), gap length s,\n'
-            '# out_of_order delivery delay s; note: the wrong frame_id.\n')
-    doc = {'run': record.spec.name, 'start_ns': record.start_ns,
-           'faults': [f.as_dict() for f in record.faults]}
-    return head + yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
+    return _yaml_text(
+        [f'Faults injected into the bag {record.spec.name} ({GENERATOR}).',
+         't_s: seconds after start_ns of the sample hit (gap: its start); value: nan -,',
+         'absurd_speed m/s, position_jump m (kept to the end), gap length s,',
+         'out_of_order delivery delay s; note: the wrong frame_id.'],
+        {'run': record.spec.name, 'start_ns': record.start_ns,
+         'faults': [f.as_dict() for f in record.faults]})
 
 
 def _rate_text(hz):

@@ -269,6 +269,13 @@ def test_underground_run_physics():
     assert x.min() < sec['start_m'] and x.max() > sec['end_m']
 
 
+@pytest.mark.parametrize('name', NAMES)
+def test_layout_files_read_back_as_the_runs_sections(name):
+    from fst_ros.track.layout import TrackLayout
+    spec = SPECS[name]
+    assert TrackLayout.from_yaml(BAGS / spec.layout_file).sections == spec.sections
+
+
 def test_high_speed_run_reaches_300_kmh_over_2_km_of_floating_slab():
     spec = SPECS['high_speed_run']
     msgs, _ = bundled('high_speed_run')
