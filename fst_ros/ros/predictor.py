@@ -124,16 +124,57 @@ class PredictorNode(Node):
                           progress=progress)
 
     def _open_bag(self, input_qos_profile):
+        """Open the recording; the outputs are added now, each input at its first message.
+
+        As rosbag2 records, each topic stores the QoS its publishers offer as the ROS graph
+        reports them (``history: unknown``, ``depth: 0``, infinite durations for a default
+        publisher) and their type hash (``RIHS01_...``):
+
+        * outputs (``contact_force``, ``rail_displacement``, ``/diagnostics``): this node's
+          own publishers, added at open (the graph lists a local publisher at once; should it
+          not, the QoS the node publishes with, :data:`fst_ros.ros.qos.OUTPUT_QOS`);
+        * inputs: every publisher of the topic's type the graph lists when the first message
+          is recorded (:meth:`_add_input_topic`), so an input that never delivers a message
+          is not in the bag.  If the graph does not list any publisher yet at that first
+          message, the topic gets the node's own subscription QoS instead (the only profile
+          known to be compatible with the unseen publisher) and a warning is logged.
+
+        The type hash is the publishers' (the first valid one), else that of the installed
+        type description (:func:`fst_ros.bag.bagio.type_description_hash`).
+        """
         from fst_ros.bag.bagio import BagWriter
         self.bag = BagWriter(self.p['record_bag'])
-        modes = ('odometry',) if self.p['input_mode'] == 'odometry' else ('speed', 'position')
-        for key in modes:
-            self.bag.add_topic(self.resolve_topic_name(TOPICS[key].name), TOPICS[key].type,
-                               input_qos_profile)
+        self._bag_inputs = set()                  # input topics added to the bag so far
+        self._input_qos_profile = input_qos_profile
         for key in ('force', 'displacement', 'diagnostics'):
+            profiles, type_hash = self._offered(TOPICS[key], own=True)
             self.bag.add_topic(self.resolve_topic_name(TOPICS[key].name), TOPICS[key].type,
-                               OUTPUT_QOS)
+                               profiles or OUTPUT_QOS, type_hash)
         self.get_logger().info(f'recording to {self.p["record_bag"]}')
+
+    def _offered(self, topic, own=False):
+        """(QoS profiles, type hash) of the publishers of ``topic`` (a :class:`Topic`) that
+        the graph lists now (only this node's if ``own``); the hash falls back to the
+        installed type description's."""
+        from fst_ros.bag.bagio import type_description_hash
+        me = (self.get_name(), self.get_namespace())
+        infos = [i for i in self.get_publishers_info_by_topic(topic.name)
+                 if i.topic_type == topic.type
+                 and (not own or (i.node_name, i.node_namespace) == me)]
+        hashes = [str(i.topic_type_hash) for i in infos]
+        type_hash = next((h for h in hashes if h.startswith('RIHS01_')),
+                         type_description_hash(topic.type))
+        return [i.qos_profile for i in infos], type_hash
+
+    def _add_input_topic(self, key, name):
+        """Add input topic ``key`` (resolved ``name``) to the bag before its first message."""
+        profiles, type_hash = self._offered(TOPICS[key])
+        if not profiles:
+            profiles = self._input_qos_profile
+            self.get_logger().warning(f'recording {name}: the graph lists no publisher yet; '
+                                      'storing the subscription QoS as its offered QoS')
+        self.bag.add_topic(name, TOPICS[key].type, profiles, type_hash)
+        self._bag_inputs.add(key)
 
     # -- time ----------------------------------------------------------------------------
     def _on_set_parameters(self, params):
@@ -166,8 +207,10 @@ class PredictorNode(Node):
     def _record(self, key, data, log_time, publish_time=None):
         if self.bag is None or log_time == 0:     # sim time before the first /clock: drop
             return
-        self.bag.write(self.resolve_topic_name(TOPICS[key].name), data, log_time,
-                       publish_time if publish_time else log_time)
+        name = self.resolve_topic_name(TOPICS[key].name)
+        if TOPICS[key].direction == 'in' and key not in self._bag_inputs:
+            self._add_input_topic(key, name)
+        self.bag.write(name, data, log_time, publish_time if publish_time else log_time)
 
     def _on_speed(self, raw, info):
         self._on_input('speed', raw, info)

@@ -95,6 +95,98 @@ def test_node_in_process_matches_the_core(ros, small_table_file, tmp_path):
     assert all(d.point.z < 0 for d in disps)          # the rail is pushed down (z up)
 
 
+#: what rmw reports for an unset duration (rmw_time_t infinite), as rosbag2 records it
+INFINITE = {'sec': 9223372036, 'nsec': 854775807}
+
+
+def _graph(ros, topic):
+    """(offered QoS maps, type hash strings) of the publishers of ``topic`` in the graph."""
+    from fst_ros.bag.bagio import normalize_qos
+    infos = ros.client.get_publishers_info_by_topic(topic)
+    return normalize_qos([i.qos_profile for i in infos]), {str(i.topic_type_hash) for i in infos}
+
+
+def _policies(profiles):
+    return sorted((q['reliability'], q['durability']) for q in profiles)
+
+
+def test_recording_stores_the_publishers_offered_qos_and_type_hash(ros, small_table_file,
+                                                                   tmp_path):
+    """As rosbag2: each topic's offered_qos_profiles are its publishers' (every one, as the
+    graph reports them), not the node's subscription QoS; topic_type_hash is the RIHS01 hash."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from fst_ros.bag.bagio import BagReader, read_metadata, type_description_hash
+    from fst_ros.msgs.topics import TOPICS
+    from fst_ros.ros.predictor import PredictorNode
+    bag = tmp_path / 'rec'
+    node = ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
+        Parameter('table_file', value=str(small_table_file)),
+        Parameter('record_bag', value=str(bag))]))        # best-effort keep-last 100 inputs
+    forces = ros.collect(WrenchStamped, 'contact_force')
+    odd = dict(depth=7, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    ps = ros.client.create_publisher(TwistStamped, 'speed', QoSProfile(
+        reliability=ReliabilityPolicy.BEST_EFFORT, **odd))
+    ros.client.create_publisher(TwistStamped, 'speed', 10)        # a second, silent publisher
+    pp = ros.client.create_publisher(PointStamped, 'position', QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE, **odd))
+    assert ros.wait_for(lambda: ps.get_subscription_count() and pp.get_subscription_count()
+                        and ros.client.count_publishers('contact_force'))
+    time.sleep(0.3)
+    for stamp, v, x in _run(n=10):
+        ps.publish(_speed(stamp, v))
+        time.sleep(0.004)
+        pp.publish(_position(stamp, x))
+        time.sleep(0.004)
+    assert ros.wait_for(lambda: len(forces) == 10)
+    node.close()
+    reader = BagReader(bag)
+    recorded = {t.name: t.offered_qos_profiles for t in reader.topics()}
+    hashes = reader.type_hashes()
+    stated = {t['topic_metadata']['name']: t['topic_metadata']
+              for t in read_metadata(bag)['topics_with_message_count']}
+    assert sorted(recorded) == sorted(stated) == ['/contact_force', '/diagnostics',
+                                                  '/position', '/rail_displacement', '/speed']
+    assert _policies(recorded['/speed']) == [('best_effort', 'transient_local'),
+                                             ('reliable', 'volatile')]
+    assert _policies(recorded['/position']) == [('reliable', 'transient_local')]
+    for key, topic in TOPICS.items():
+        if topic.name == 'odom':
+            continue
+        name = topic.absolute
+        offered, graph_hashes = _graph(ros, name)
+        assert sorted(map(str, recorded[name])) == sorted(map(str, offered)), name
+        assert stated[name]['offered_qos_profiles'] == recorded[name]
+        assert all(q['history'] == 'unknown' and q['depth'] == 0 and q['deadline'] == INFINITE
+                   and q['liveliness_lease_duration'] == INFINITE for q in recorded[name])
+        expected = type_description_hash(topic.type)
+        assert expected.startswith('RIHS01_') and graph_hashes == {expected}, name
+        assert hashes[name] == stated[name]['type_description_hash'] == expected, name
+    assert _policies(recorded['/contact_force']) == [('reliable', 'volatile')]
+
+
+def test_recording_an_input_the_graph_does_not_list_yet(ros, small_table_file, tmp_path):
+    """Fallback: no publisher in the graph at the first message -> the subscription's QoS."""
+    from fst_ros.bag.bagio import BagReader, normalize_qos, type_description_hash
+    from fst_ros.msgs.topics import SPEED_TYPE, input_qos
+    from fst_ros.ros.predictor import PredictorNode
+    bag = tmp_path / 'rec'
+    node = ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
+        Parameter('table_file', value=str(small_table_file)),
+        Parameter('record_bag', value=str(bag))]))
+    graph = node.get_publishers_info_by_topic
+    node.get_publishers_info_by_topic = lambda t, *a: [] if t == 'speed' else graph(t, *a)
+    forces = ros.collect(WrenchStamped, 'contact_force')
+    _publish_run(ros, _run(n=5))
+    assert ros.wait_for(lambda: len(forces) == 5)
+    node.close()
+    reader = BagReader(bag)
+    recorded = {t.name: t.offered_qos_profiles for t in reader.topics()}
+    assert recorded['/speed'] == normalize_qos(input_qos('best_effort'))
+    assert reader.type_hashes()['/speed'] == type_description_hash(SPEED_TYPE)
+    assert recorded['/position'][0]['history'] == 'unknown'       # that one was listed
+
+
 def test_bad_input_is_reported_and_the_node_keeps_running(ros, small_table_file):
     from fst_ros.ros.predictor import PredictorNode
     ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
@@ -275,4 +367,7 @@ def test_sigterm_closes_the_bag_cleanly(ros_domain_id, small_table_file, tmp_pat
     assert proc.returncode == 0, out
     reader = BagReader(bag)
     assert reader.recovered.complete                      # summary and footer written
-    assert {t.name: t.message_count for t in reader.topics()}['/diagnostics'] >= 3
+    counts = {t.name: t.message_count for t in reader.topics()}
+    assert counts['/diagnostics'] >= 3
+    # an input is added at its first message: none came, so only the outputs are recorded
+    assert sorted(counts) == ['/contact_force', '/diagnostics', '/rail_displacement']
