@@ -4,10 +4,11 @@ Offline (default): the bag's messages are fed in log-time order (= the order the
 have received them, with the bag's receive times as the node clock) into the same
 :class:`~fst_ros.predict.engine.PredictorEngine` with the same parameters as the live node, as
 fast as the machine allows, with a progress bar. The output bag (rosbag2 MCAP) holds the
-input topics as recorded, ``/contact_force`` and ``/rail_displacement`` (the bytes the node
-would publish, logged at the input's receive time) and ``/diagnostics`` every
-``diagnostics_period_s`` of bag time. A summary (JSON + text) and a PNG plot against chainage
-are written next to it.
+input topics as recorded (with their recorded offered QoS and type hash),
+``/contact_force`` and ``/rail_displacement`` (the bytes the node would publish, logged at
+the input's receive time) and ``/diagnostics`` every ``diagnostics_period_s`` of bag time;
+the outputs carry the QoS the node publishes with and the installed type's hash. A summary
+(JSON + text) and a PNG plot against chainage are written next to it.
 
 Real time (``--rate R``): publishes ``/clock`` and the recorded topics over DDS like ``ros2 bag
 play --clock``, R times faster than recorded, to drive a live node running with
@@ -24,7 +25,7 @@ import numpy as np
 from fst_ros.paramset import ParameterError, read_yaml
 from fst_ros.msgs import payloads as m
 from fst_ros.msgs import topics as msg_topics
-from fst_ros.bag.bagio import BagError, BagReader, BagWriter
+from fst_ros.bag.bagio import BagError, BagReader, BagWriter, type_description_hash
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.parameters import (NODE_NAME, check_output_directory, load_table, physical,
                                     validate_parameters)
@@ -140,10 +141,12 @@ def replay(bag, out, params, *, progress=None, log=print):
     total = sum(topics[t].message_count for t in wanted)
     writer = BagWriter(out, flush_period_s=None)
     try:
-        for name in wanted:
-            writer.add_topic(name, wanted[name][1], topics[name].offered_qos_profiles)
+        hashes = reader.type_hashes()
+        for name in wanted:                   # as recorded: offered QoS and type hash
+            writer.add_topic(name, wanted[name][1], topics[name].offered_qos_profiles,
+                             hashes.get(name, ''))
         for name, typ in OUTPUTS.items():
-            writer.add_topic(name, typ, msg_topics.OUTPUT_QOS)
+            writer.add_topic(name, typ, msg_topics.OUTPUT_QOS, type_description_hash(typ))
         next_diag = None
         done = 0
         first = last = None

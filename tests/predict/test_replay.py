@@ -95,6 +95,50 @@ def test_faulty_bag_gives_diagnostics_not_a_crash(tmp_path, small_table_file):
     assert ('fst_ros predictor: prediction', b'\x02') in levels     # the absurd speed
 
 
+def _rclpy_type_hashes(domain_id, types):
+    """{type: str(topic_type_hash)} as rclpy's graph reports a publisher of each type."""
+    import rclpy
+    from rclpy.context import Context
+
+    from fst_ros.bag.bagio import message_class
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        node = rclpy.create_node('type_hash_probe', context=ctx)
+        out = {}
+        for k, typ in enumerate(types):
+            node.create_publisher(message_class(typ), f'/probe_{k}', 10)
+            out[typ] = str(node.get_publishers_info_by_topic(f'/probe_{k}')[0].topic_type_hash)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return out
+
+
+@pytest.mark.parametrize('name', ['underground_run', 'underground_run_odom'])
+def test_output_bag_keeps_the_recorded_type_hashes_and_hashes_the_outputs(
+        name, tmp_path, small_table_file, ros_domain_id):
+    from fst_ros.bag.bagio import type_description_hash
+    out = tmp_path / 'out'
+    replay(BAGS / name, out, _params(name, small_table_file), log=lambda m: None)
+    src, dst = BagReader(BAGS / name), BagReader(out)
+    types = {t.name: t.type for t in dst.topics()}
+    rclpy_hashes = _rclpy_type_hashes(ros_domain_id, sorted(set(types.values())))
+    for topic, typ in types.items():
+        expected = type_description_hash(typ)
+        assert expected.startswith('RIHS01_') and rclpy_hashes[typ] == expected, typ
+        assert dst.type_hashes()[topic] == expected, topic
+    src_topics = {t.name: t for t in src.topics()}
+    for t in dst.topics():
+        if t.name in src_topics:                     # an input, copied as recorded
+            assert dst.type_hashes()[t.name] == src.type_hashes()[t.name]
+            assert t.offered_qos_profiles == src_topics[t.name].offered_qos_profiles
+    stated = {t['topic_metadata']['name']: t['topic_metadata']['type_description_hash']
+              for t in yaml.safe_load((out / 'metadata.yaml').read_text())
+              ['rosbag2_bagfile_information']['topics_with_message_count']}
+    assert stated == dst.type_hashes()
+
+
 def test_replay_is_deterministic_to_the_byte(tmp_path, small_table_file):
     params = _params('faulty_run', small_table_file)
     for k in (1, 2):
