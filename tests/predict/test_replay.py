@@ -212,7 +212,7 @@ def test_live_node_fed_the_bag_matches_the_replay(name, rate, until, tmp_path,
     node = subprocess.Popen(args, env=_env(ros_domain_id), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
-        player = subprocess.run([sys.executable, '-m', 'fst_ros.predict.replay', str(BAGS / name),
+        player = subprocess.run([sys.executable, '-m', 'fst_ros.cli.replay', str(BAGS / name),
                                  '--rate', str(rate), '--no-progress']
                                 + (['--until-s', str(until)] if until else []),
                                 env=_env(ros_domain_id), capture_output=True, text=True,
