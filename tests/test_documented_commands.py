@@ -777,7 +777,7 @@ def test_bag_info(workdir, tmp_path):
 
 def test_bag_recover_truncated_bag(tmp_path):
     """A copy of the underground run in 64 KiB chunks, cut at 2/3 as a killed writer leaves it."""
-    from fst_ros.bag.bagio import BagReader, BagWriter
+    from fst_ros.bag import BagReader, BagWriter
     bag = tmp_path / 'underground_run'
     source = BagReader(REPO / 'bags' / 'underground_run')
     writer = BagWriter(bag, chunk_size=64 * 1024, flush_period_s=None)
@@ -815,7 +815,7 @@ def test_bag_recover_after_sigkill_of_a_recording_node(default_table, workdir, p
     proc = run(substitute(doc('fst-bag recover DIR').argv, DIR=rec), cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     _no_traceback(proc.stderr)
-    from fst_ros.bag.bagio import BagReader
+    from fst_ros.bag import BagReader
     counts = {}
     for m in BagReader(rec).messages():
         counts[m.topic] = counts.get(m.topic, 0) + 1

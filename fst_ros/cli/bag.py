@@ -2,15 +2,17 @@
 
 ``fst-bag info BAG [--verify]`` prints what ``ros2 bag info`` prints, from metadata.yaml (a bare
 .mcap: from its summary); ``--verify`` re-counts the records of the .mcap file(s) and reports
-every difference.  ``fst-bag recover BAG`` turns a bag whose writer was killed into a finalised
-one (see :func:`fst_ros.bag.bagio.recover`).
+every difference (exit code 1).  ``fst-bag recover BAG`` turns a bag whose writer was killed into
+a finalised one and keeps the original files in the sibling directory ``BAG.orig/`` (see
+:func:`fst_ros.bag.recover`).  Bad input gives one ``fst-bag: error: ...`` line and exit code 2.
 """
 import argparse
 import sys
 import time
 from pathlib import Path
 
-from fst_ros.bag import bagio
+from fst_ros.bag import (METADATA_FILE, BagError, BagReader, metadata_mismatches, orig_dir,
+                         read_metadata, recover)
 
 _INDENT = ' ' * 19  # width of the longest label, 'Topic information: '
 
@@ -71,11 +73,11 @@ def format_info(metadata, bag_size):
 
 def _load_metadata(bag):
     """Return (BagMetadata map, bag size in bytes, note or None) for a bag dir or .mcap."""
-    if bag.is_dir() and (bag / bagio.METADATA_FILE).is_file():
-        metadata = bagio.read_metadata(bag)
+    if bag.is_dir() and (bag / METADATA_FILE).is_file():
+        metadata = read_metadata(bag)
         files = [bag / Path(str(f)).name for f in metadata.get('relative_file_paths') or []]
         return metadata, sum(f.stat().st_size for f in files if f.is_file()), None
-    reader = bagio.BagReader(bag)
+    reader = BagReader(bag)
     notes = [] if bag.is_file() else [f'{bag}: no metadata.yaml, read from the .mcap data']
     notes += [f'warning: {w}' for w in reader.warnings]     # e.g. truncated mid-write
     return (reader.bag_metadata(), sum(p.stat().st_size for p in reader.files),
@@ -84,11 +86,11 @@ def _load_metadata(bag):
 
 def _verify(bag, metadata):
     """Return (problems, summary line) after re-counting the .mcap record by record."""
-    reader = bagio.BagReader(bag, scan=True)
+    reader = BagReader(bag, scan=True)
     actual = reader.bag_metadata()
     problems = list(reader.warnings)
     problems += reader.statistics_mismatches()
-    problems += bagio.metadata_mismatches(metadata, actual)
+    problems += metadata_mismatches(metadata, actual)
     if not reader.recovered.complete:
         problems.append('not finalised (no valid summary/footer): run `fst-bag recover`')
     done = (f're-counted {reader.message_count} messages in {reader.recovered.chunks} chunks '
@@ -115,7 +117,7 @@ def _info(args):
 
 
 def _recover(args):
-    report = bagio.recover(args.bag)
+    report = recover(args.bag)
     if not report.changed:
         print(f'{report.bag_dir}: finalised and metadata.yaml matches the data, nothing to do')
         return 0
@@ -126,7 +128,8 @@ def _recover(args):
         topics = ', '.join(f'{name} {count}' for name, count in report.topics.items())
         print(f'{report.bag_dir}: recovered {report.messages} messages into '
               f'{report.mcap_path.name} ({topics})')
-        print(f'damaged file(s) kept as {", ".join(p.name for p in report.originals)}; '
+        print(f'original file(s) kept in {orig_dir(report.bag_dir)}/: '
+              f'{", ".join(p.name for p in report.originals)}; '
               f'{report.dropped_bytes} bytes of incomplete data dropped')
     for warning in report.warnings:
         print(f'  note: {warning}')
@@ -147,7 +150,9 @@ def build_parser():
     info.set_defaults(func=_info)
     rec = sub.add_parser('recover', help='finalise a bag whose writer was killed',
                          description='Rewrite a killed bag in place into a finalised bag with '
-                                     'summary and a correct metadata.yaml; keeps <file>.orig.')
+                                     'summary and a correct metadata.yaml; the original files '
+                                     'move to the sibling directory BAG.orig/ (refused if it '
+                                     'exists).')
     rec.add_argument('bag', metavar='BAG', help='bag directory')
     rec.set_defaults(func=_recover)
     return parser
@@ -158,7 +163,7 @@ def main(args=None):
     parsed = build_parser().parse_args(args)
     try:
         return parsed.func(parsed)
-    except bagio.BagError as exc:
+    except BagError as exc:
         print(f'fst-bag: error: {exc}', file=sys.stderr)
         return 2
 

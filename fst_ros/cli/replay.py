@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from fst_ros.bag.bagio import BagError
+from fst_ros.bag import BagError
 from fst_ros.paramset import ParameterError
 from fst_ros.predict.replay import plot, replay, resolve_parameters, summarize, summary_text
 

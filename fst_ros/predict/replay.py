@@ -24,7 +24,7 @@ import numpy as np
 from fst_ros.paramset import ParameterError, read_yaml
 from fst_ros.msgs import payloads as m
 from fst_ros.msgs import topics as msg_topics
-from fst_ros.bag.bagio import BagError, BagReader, BagWriter
+from fst_ros.bag import BagError, BagReader, BagWriter
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.parameters import (NODE_NAME, check_output_directory, load_table, physical,
                                     validate_parameters)

@@ -11,7 +11,8 @@ from __future__ import annotations
 import sys
 import time
 
-from fst_ros.bag.bagio import BagError, BagReader, message_class
+from fst_ros.bag import BagError, BagReader
+from fst_ros.ros.messages import message_class
 from fst_ros.ros.qos import CLOCK_QOS, playback_qos
 
 CLOCK_TOPIC = '/clock'

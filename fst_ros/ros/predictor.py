@@ -27,7 +27,7 @@ from rclpy.node import Node
 from fst_ros.paramset import ParameterError
 from fst_ros.msgs import payloads as m
 from fst_ros.msgs.topics import TOPICS
-from fst_ros.bag.bagio import BagError
+from fst_ros.bag import BagError
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
 from fst_ros.predict.parameters import (NODE_NAME, load_table, node_parameters, physical,
@@ -124,7 +124,7 @@ class PredictorNode(Node):
                           progress=progress)
 
     def _open_bag(self, input_qos_profile):
-        from fst_ros.bag.bagio import BagWriter
+        from fst_ros.bag import BagWriter
         self.bag = BagWriter(self.p['record_bag'])
         modes = ('odometry',) if self.p['input_mode'] == 'odometry' else ('speed', 'position')
         for key in modes:

@@ -64,7 +64,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from fst_ros.bag.bagio import BagError, BagWriter, type_description_hash
+from fst_ros.bag import BagError, BagWriter, type_description_hash
 
 __all__ = [
     'Fault', 'FaultSpec', 'KinematicProfile', 'LayoutSection', 'PositionSensor',

@@ -1,4 +1,4 @@
-"""fst_ros.bag.bagio writes rosbag2 (Jazzy) MCAP bags that independent readers accept.
+"""fst_ros.bag writes rosbag2 (Jazzy) MCAP bags that independent readers accept.
 
 Verified with rosbags AnyReader (no default typestore: types from the embedded schema text),
 mcap + mcap-ros2-support and rclpy; crash safety with a SIGKILLed writer subprocess and with
@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import pytest
@@ -27,9 +28,10 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPre
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 
-from fst_ros.bag import bagio
+from fst_ros import bag as fst_bag
+from fst_ros.bag import BagError, BagReader, BagWriter
 from fst_ros.cli import bag as bag_cli
-from fst_ros.bag.bagio import BagError, BagReader, BagWriter
+from fst_ros.ros.messages import decode, message_class
 
 BASE = 1_700_000_000_000_000_000
 N = 25
@@ -46,7 +48,7 @@ TOPICS = [  # name, type, qos, type hash, writes
     ('/contact_point', 'geometry_msgs/msg/PointStamped',
      QoSPresetProfiles.SENSOR_DATA.value, '', N),
     ('/odom', 'nav_msgs/msg/Odometry', RECORDER_QOS,
-     bagio.type_description_hash('nav_msgs/msg/Odometry'), N),
+     fst_bag.type_description_hash('nav_msgs/msg/Odometry'), N),
     ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', None, '', N),
     ('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_QOS, '', N),
     ('/rail_displacement', 'std_msgs/msg/Float64', None, '', N),
@@ -55,6 +57,11 @@ TOPICS = [  # name, type, qos, type hash, writes
 TOPIC_NAMES = [t[0] for t in TOPICS]
 COUNTS = {t[0]: t[4] for t in TOPICS}
 TYPES = {t[0]: t[1] for t in TOPICS}
+
+
+def _write_msg(writer, topic, msg, log_time, publish_time=None):
+    """Serialise ``msg`` with rclpy and write it (the bag package itself never imports rclpy)."""
+    writer.write(topic, serialize_message(msg), log_time, publish_time)
 
 
 def _msg(topic, i):
@@ -144,7 +151,7 @@ def sample_bag(tmp_path_factory, expected):
             if n % 2:
                 writer.write(name, raw, log, pub)
             else:
-                writer.write_msg(name, _msg(name, i), log, pub)
+                _write_msg(writer, name, _msg(name, i), log, pub)
     return bag
 
 
@@ -153,7 +160,7 @@ def _mcap(bag):
 
 
 def _expected_qos(qos):
-    return bagio.normalize_qos(qos)
+    return fst_bag.normalize_qos(qos)
 
 
 # -- independent readers ----------------------------------------------------------------------
@@ -187,7 +194,7 @@ def test_mcap_reader_sees_the_rosbag2_layout(sample_bag, expected):
         assert sorted(s.name for s in schemas) == sorted(set(TYPES.values()))
         assert {s.encoding for s in schemas} == {'ros2msg'}
         for s in schemas:
-            assert s.data.decode() == bagio.message_definition(s.name)
+            assert s.data.decode() == fst_bag.message_definition(s.name)
         by_topic = {c.topic: c for c in summary.channels.values()}
         assert list(by_topic) == TOPIC_NAMES
         for name, type_name, qos, type_hash, _ in TOPICS:
@@ -213,7 +220,7 @@ def test_mcap_reader_sees_the_rosbag2_layout(sample_bag, expected):
         assert [r.name for r in reader.iter_metadata()] == ['rosbag2', 'rosbag2']
         first, last = (yaml.safe_load(r) for r in records)
         assert first['message_count'] == 0 and first['topics_with_message_count'] == []
-        assert last == bagio.read_metadata(sample_bag)
+        assert last == fst_bag.read_metadata(sample_bag)
         decoded = [(c.topic, m.log_time, m.publish_time, m.sequence, _values(c.topic, d))
                    for s, c, m, d in reader.iter_decoded_messages()]
         # two independent encoders driven by the embedded schema text agree byte for byte
@@ -228,7 +235,8 @@ def test_mcap_reader_sees_the_rosbag2_layout(sample_bag, expected):
     assert decoded == sorted(((t, log, pub, 0, _values(t, _msg(t, i)))
                               for t, i, log, pub, _ in expected), key=lambda e: e[1])
     for chunk in _chunks(_mcap(sample_bag)):
-        assert chunk.uncompressed_crc == 0 and chunk.compression == ''
+        # rosbag2 writes no chunk CRC; the mcap library writes it with the summary CRC (kept on)
+        assert chunk.uncompressed_crc == zlib.crc32(chunk.data) and chunk.compression == ''
 
 
 def _chunks(path):
@@ -241,7 +249,7 @@ def test_rclpy_deserialises_every_message_exactly(sample_bag, expected):
     assert reader.recovered.complete and reader.warnings == []
     got = []
     for topic, type_name, data, log, pub in reader.messages():
-        cls = bagio.message_class(type_name)
+        cls = message_class(type_name)
         msg = deserialize_message(data, cls)
         again = serialize_message(msg)
         assert len(again) == len(data) and deserialize_message(again, cls) == msg
@@ -249,7 +257,7 @@ def test_rclpy_deserialises_every_message_exactly(sample_bag, expected):
     assert got == sorted(((t, log, pub, _values(t, _msg(t, i)))
                           for t, i, log, pub, _ in expected), key=lambda e: e[1])
     decoded = [(d.topic, d.log_time_ns, _values(d.topic, d.msg))
-               for d in reader.read_msgs(['/odom', '/clock'])]
+               for d in decode(reader.messages(['/odom', '/clock']))]
     assert decoded == [(t, log, v) for t, log, _, v in got if t in ('/odom', '/clock')]
     assert [(t.name, t.type, t.message_count) for t in reader.topics()] == [
         (t, TYPES[t], COUNTS[t]) for t in TOPIC_NAMES]
@@ -268,12 +276,12 @@ def test_schema_text_of_point_stamped_built_by_hand():
                 + '\n' + SEP + '\nMSG: std_msgs/Header\n' + _share('std_msgs', 'Header')
                 + '\n' + SEP + '\nMSG: builtin_interfaces/Time\n'
                 + _share('builtin_interfaces', 'Time'))
-    assert bagio.message_definition('geometry_msgs/msg/PointStamped') == expected
+    assert fst_bag.message_definition('geometry_msgs/msg/PointStamped') == expected
     assert expected.count('\n\n' + SEP + '\nMSG: ') == 3  # blank line before each separator
 
 
 def test_schema_dependencies_sorted_depth_first_each_once():
-    text = bagio.message_definition('nav_msgs/msg/Odometry')
+    text = fst_bag.message_definition('nav_msgs/msg/Odometry')
     msg_lines = [line[5:] for line in text.split('\n') if line.startswith('MSG: ')]
     assert msg_lines == ['geometry_msgs/PoseWithCovariance', 'geometry_msgs/Pose',
                          'geometry_msgs/Point', 'geometry_msgs/Quaternion',
@@ -282,7 +290,7 @@ def test_schema_dependencies_sorted_depth_first_each_once():
     assert text.count(SEP + '\n') == len(msg_lines)
     assert '/msg/' not in ''.join(msg_lines)
     # nav_msgs/Path needs std_msgs/Header twice (directly and via PoseStamped): emitted once
-    text = bagio.message_definition('nav_msgs/msg/Path')
+    text = fst_bag.message_definition('nav_msgs/msg/Path')
     assert [line[5:] for line in text.split('\n') if line.startswith('MSG: ')] == [
         'geometry_msgs/PoseStamped', 'geometry_msgs/Pose', 'geometry_msgs/Point',
         'geometry_msgs/Quaternion', 'std_msgs/Header', 'builtin_interfaces/Time']
@@ -296,15 +304,15 @@ def test_schema_text_matches_rosbag2_test_oracle(tmp_path, monkeypatch):
     (msg_dir / 'RelativeMsg.msg').write_text('# BasicMsg in a comment\nBasicMsg[] a\n'
                                              'BasicMsg[3] b\nuint8 C=1\n')
     monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path))
-    assert bagio.message_definition('rosbag2_test_msgdefs/msg/ComplexMsg') == (
+    assert fst_bag.message_definition('rosbag2_test_msgdefs/msg/ComplexMsg') == (
         'rosbag2_test_msgdefs/BasicMsg b\n\n' + SEP
         + '\nMSG: rosbag2_test_msgdefs/BasicMsg\nfloat32 c\n')
-    assert bagio.message_definition('rosbag2_test_msgdefs/msg/RelativeMsg') == (
+    assert fst_bag.message_definition('rosbag2_test_msgdefs/msg/RelativeMsg') == (
         '# BasicMsg in a comment\nBasicMsg[] a\nBasicMsg[3] b\nuint8 C=1\n\n' + SEP
         + '\nMSG: rosbag2_test_msgdefs/BasicMsg\nfloat32 c\n')
     (msg_dir / 'Broken.msg').write_text('rosbag2_test_msgdefs/Missing m\n')
     with pytest.raises(BagError, match='Missing'):
-        bagio.message_definition('rosbag2_test_msgdefs/msg/Broken')
+        fst_bag.message_definition('rosbag2_test_msgdefs/msg/Broken')
 
 
 # -- metadata.yaml ----------------------------------------------------------------------------
@@ -344,7 +352,7 @@ def test_metadata_yaml_key_order_counts_and_times(sample_bag, expected):
                             'type_description_hash']
         assert (tm['type'], tm['serialization_format'], tm['type_description_hash']) == (
             type_name, 'cdr', type_hash)
-        assert [list(q) for q in tm['offered_qos_profiles']] == [list(bagio.QOS_KEYS)]
+        assert [list(q) for q in tm['offered_qos_profiles']] == [list(fst_bag.QOS_KEYS)]
         # rosbags drops a topic silently unless both QoS copies are equal
         assert tm['offered_qos_profiles'] == yaml.safe_load(
             channels[name].metadata['offered_qos_profiles']) == _expected_qos(qos)
@@ -365,7 +373,7 @@ def test_metadata_matches_a_rosbags_written_golden_bag(tmp_path, sample_bag, exp
                  for name, type_name, qos, _, _ in TOPICS}
         for name, _, log, _, raw in expected:
             writer.write(conns[name], log, raw)
-    ours, theirs = bagio.read_metadata(sample_bag), bagio.read_metadata(golden)
+    ours, theirs = fst_bag.read_metadata(sample_bag), fst_bag.read_metadata(golden)
     # rosbags computes the RIHS01 hash itself: it must equal the installed one we store
     assert store.hash_rihs01('nav_msgs/msg/Odometry') == TOPICS[2][3]
 
@@ -379,9 +387,9 @@ def test_metadata_matches_a_rosbags_written_golden_bag(tmp_path, sample_bag, exp
     assert comparable(ours) == comparable(theirs)
     # and our reader reads the rosbags-written bag like our own
     assert [(m.topic, m.log_time_ns, _values(m.topic, m.msg))
-            for m in BagReader(golden).read_msgs()] == [
+            for m in decode(BagReader(golden).messages())] == [
         (m.topic, m.log_time_ns, _values(m.topic, m.msg))
-        for m in BagReader(sample_bag).read_msgs()]
+        for m in decode(BagReader(sample_bag).messages())]
     with AnyReader([sample_bag]) as a, AnyReader([golden]) as b:
         assert [(c.topic, t, _values(c.topic, a.deserialize(r, c.msgtype)))
                 for c, t, r in a.messages()] == [
@@ -393,11 +401,11 @@ def test_ros_distro_from_environment_and_custom_data(tmp_path, monkeypatch):
     monkeypatch.delenv('ROS_DISTRO', raising=False)
     with BagWriter(tmp_path / 'a'):
         pass
-    assert bagio.read_metadata(tmp_path / 'a')['ros_distro'] == 'jazzy'
+    assert fst_bag.read_metadata(tmp_path / 'a')['ros_distro'] == 'jazzy'
     monkeypatch.setenv('ROS_DISTRO', 'rolling')
     with BagWriter(tmp_path / 'b', custom_data={'run': 'underground 7', 'v': '1.0'}):
         pass
-    meta = bagio.read_metadata(tmp_path / 'b')
+    meta = fst_bag.read_metadata(tmp_path / 'b')
     assert meta['ros_distro'] == 'rolling'
     assert meta['custom_data'] == {'run': 'underground 7', 'v': '1.0'}
     assert meta['message_count'] == 0 and meta['topics_with_message_count'] == []
@@ -408,14 +416,14 @@ def test_ros_distro_from_environment_and_custom_data(tmp_path, monkeypatch):
 
 
 def test_qos_forms_and_exact_yaml_text():
-    assert bagio.qos_profiles_yaml(None) == (
+    assert fst_bag.qos_profiles_yaml(None) == (
         '- history: keep_last\n  depth: 10\n  reliability: reliable\n  durability: volatile\n'
         '  deadline:\n    sec: 0\n    nsec: 0\n  lifespan:\n    sec: 0\n    nsec: 0\n'
         '  liveliness: system_default\n  liveliness_lease_duration:\n    sec: 0\n    nsec: 0\n'
         '  avoid_ros_namespace_conventions: false')
-    assert bagio.qos_profiles_yaml(QoSPresetProfiles.DEFAULT.value) == \
-        bagio.qos_profiles_yaml(None)
-    sensor = bagio.normalize_qos(QoSPresetProfiles.SENSOR_DATA.value)[0]
+    assert fst_bag.qos_profiles_yaml(QoSPresetProfiles.DEFAULT.value) == \
+        fst_bag.qos_profiles_yaml(None)
+    sensor = fst_bag.normalize_qos(QoSPresetProfiles.SENSOR_DATA.value)[0]
     assert (sensor['history'], sensor['depth'], sensor['reliability']) == (
         'keep_last', 5, 'best_effort')
     profile = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=0,
@@ -423,8 +431,8 @@ def test_qos_forms_and_exact_yaml_text():
                          liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
                          deadline=Duration(nanoseconds=2**63 - 1),
                          lifespan=Duration(seconds=1, nanoseconds=5))
-    item = bagio.normalize_qos(profile)[0]
-    assert list(item) == list(bagio.QOS_KEYS)
+    item = fst_bag.normalize_qos(profile)[0]
+    assert list(item) == list(fst_bag.QOS_KEYS)
     assert (item['history'], item['durability'], item['liveliness']) == (
         'keep_all', 'transient_local', 'manual_by_topic')
     assert item['deadline'] == INFINITE and item['lifespan'] == {'sec': 1, 'nsec': 5}
@@ -432,12 +440,12 @@ def test_qos_forms_and_exact_yaml_text():
           '    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n'
           '    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n'
           '    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false')
-    assert bagio.normalize_qos(v8) == RECORDER_QOS
-    assert bagio.qos_profiles_yaml([]) == '[]'
+    assert fst_bag.normalize_qos(v8) == RECORDER_QOS
+    assert fst_bag.qos_profiles_yaml([]) == '[]'
     with pytest.raises(BagError, match='missing'):
-        bagio.normalize_qos([{'history': 'keep_last'}])
+        fst_bag.normalize_qos([{'history': 'keep_last'}])
     with pytest.raises(BagError, match='reliability'):
-        bagio.normalize_qos([dict(RECORDER_QOS[0], reliability='sometimes')])
+        fst_bag.normalize_qos([dict(RECORDER_QOS[0], reliability='sometimes')])
 
 
 # -- chunks and crash safety ------------------------------------------------------------------
@@ -450,7 +458,7 @@ def test_small_chunks_have_message_indexes_and_read_in_time_order(tmp_path):
         writer.add_topic('/a', 'std_msgs/msg/Float64')
         writer.add_topic('/b', 'std_msgs/msg/Float64')
         for i, log in enumerate(log_times):
-            writer.write_msg('/a' if i % 3 else '/b', Float64(data=float(i)), log)
+            _write_msg(writer, '/a' if i % 3 else '/b', Float64(data=float(i)), log)
     records = list(StreamReader(open(_mcap(bag), 'rb'), emit_chunks=True).records)
     chunks = [r for r in records if isinstance(r, Chunk)]
     indexes = [r for r in records if isinstance(r, MessageIndex)]
@@ -474,31 +482,32 @@ def test_wall_time_and_flush_close_chunks_on_disk(tmp_path):
     bag = tmp_path / 'live'
     writer = BagWriter(bag, flush_period_s=0.05)
     writer.add_topic('/x', 'std_msgs/msg/Float64')
-    assert bagio.read_metadata(bag)['topics_with_message_count'][0]['message_count'] == 0
-    writer.flush()  # a chunk with only the schema and channel records
+    assert fst_bag.read_metadata(bag)['topics_with_message_count'][0]['message_count'] == 0
+    writer.flush()  # no message yet: the library writes no chunk (schema, channel wait)
     for i in range(6):
-        writer.write_msg('/x', Float64(data=float(i)), BASE + i)
+        _write_msg(writer, '/x', Float64(data=float(i)), BASE + i)
         time.sleep(0.06)
     # writes 0, 2, 4 open a chunk; 1, 3, 5 find it older than 50 ms and close it
     assert writer.flushed_message_count == 6
-    writer.write_msg('/x', Float64(data=6.0), BASE + 6)
+    _write_msg(writer, '/x', Float64(data=6.0), BASE + 6)
     assert writer.flushed_message_count == 6  # just opened: stays in memory
     live = BagReader(bag)
     assert not live.recovered.complete and live.message_count == 6
-    assert [d.msg.data for d in live.read_msgs()] == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    assert [d.msg.data for d in decode(live.messages())] == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
     writer.flush()
     assert writer.flushed_message_count == 7 == BagReader(bag).message_count
-    assert bagio.read_metadata(bag)['message_count'] == 7
+    assert fst_bag.read_metadata(bag)['message_count'] == 7
     writer.close()
     writer.close()
-    assert len(_chunks(_mcap(bag))) == 5
+    assert len(_chunks(_mcap(bag))) == 4    # (0, 1), (2, 3), (4, 5), (6)
     assert BagReader(bag).recovered.complete
 
 
 CHILD = r'''
 import sys, time
-from fst_ros.bag.bagio import BagWriter
+from fst_ros.bag import BagWriter
 from geometry_msgs.msg import PointStamped
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 w = BagWriter(sys.argv[1], flush_period_s=0.05)
 w.add_topic('/p', 'geometry_msgs/msg/PointStamped')
@@ -507,8 +516,8 @@ last, i = -1, 0
 while True:
     m = PointStamped()
     m.point.x, m.point.y = float(i), -2.0 * i
-    w.write_msg('/p', m, 10**18 + 2000 * i, 10**18 + 2000 * i - 7)
-    w.write_msg('/f', Float64(data=0.5 * i), 10**18 + 2000 * i + 1000)
+    w.write('/p', serialize_message(m), 10**18 + 2000 * i, 10**18 + 2000 * i - 7)
+    w.write('/f', serialize_message(Float64(data=0.5 * i)), 10**18 + 2000 * i + 1000)
     i += 1
     if w.flushed_message_count != last:
         last = w.flushed_message_count
@@ -531,7 +540,7 @@ def test_sigkilled_writer_leaves_a_readable_and_recoverable_bag(tmp_path):
         child.send_signal(signal.SIGKILL)
         child.wait(timeout=10)
     assert child.returncode == -signal.SIGKILL and flushed >= 300
-    snapshot = bagio.read_metadata(bag)  # written while running
+    snapshot = fst_bag.read_metadata(bag)  # written while running
     assert [t['topic_metadata']['name'] for t in snapshot['topics_with_message_count']] == [
         '/p', '/f']
     reader = BagReader(bag)
@@ -539,19 +548,25 @@ def test_sigkilled_writer_leaves_a_readable_and_recoverable_bag(tmp_path):
     # the child may flush (and rewrite metadata.yaml) once more between its last report and
     # the kill, so both are lower bounds
     assert reader.message_count >= max(flushed, snapshot['message_count'])
-    p_msgs = [d for d in reader.read_msgs('/p')]
-    f_msgs = [d for d in reader.read_msgs('/f')]
+    p_msgs = list(decode(reader.messages('/p')))
+    f_msgs = list(decode(reader.messages('/f')))
     assert [(d.msg.point.x, d.msg.point.y) for d in p_msgs] == [
         (float(i), -2.0 * i) for i in range(len(p_msgs))]
     assert [(d.log_time_ns, d.publish_time_ns) for d in p_msgs] == [
         (10**18 + 2000 * i, 10**18 + 2000 * i - 7) for i in range(len(p_msgs))]
     assert [d.msg.data for d in f_msgs] == [0.5 * i for i in range(len(f_msgs))]
     counts = dict(reader.recovered.topics)
+    before = {p.name: p.read_bytes() for p in bag.iterdir()}
 
-    report = bagio.recover(bag)
+    report = fst_bag.recover(bag)
     assert report.changed and report.rewrote_mcap and report.messages == reader.message_count
-    assert report.originals == (bag / 'killed_0.mcap.orig',) and report.originals[0].is_file()
-    meta = bagio.read_metadata(bag)
+    # the originals are kept beside the bag, which holds only the recovered bag
+    orig = tmp_path / 'killed.orig'
+    assert report.originals == tuple(orig / name for name in (
+        'killed_0.mcap', 'metadata.yaml', 'metadata.yaml.tmp') if name in before)
+    assert {p.name: p.read_bytes() for p in orig.iterdir()} == before   # byte for byte
+    assert sorted(p.name for p in bag.iterdir()) == ['killed_0.mcap', 'metadata.yaml']
+    meta = fst_bag.read_metadata(bag)
     assert meta['message_count'] == reader.message_count
     assert {t['topic_metadata']['name']: t['message_count']
             for t in meta['topics_with_message_count']} == counts
@@ -561,7 +576,7 @@ def test_sigkilled_writer_leaves_a_readable_and_recoverable_bag(tmp_path):
                   for c, _, raw in anyreader.messages() if c.topic == '/p']
     assert values == [float(i) for i in range(counts['/p'])]
     digest = hashlib.sha256(_mcap(bag).read_bytes()).hexdigest()
-    again = bagio.recover(bag)
+    again = fst_bag.recover(bag)
     assert not again.changed
     assert hashlib.sha256(_mcap(bag).read_bytes()).hexdigest() == digest
 
@@ -604,7 +619,7 @@ def test_truncated_at_any_offset_never_raises(tmp_path, sample_bag, expected):
     shutil.copytree(sample_bag, bag)
     end = per_chunk[3][0]
     _mcap(bag).write_bytes(data[:end - 100])
-    report = bagio.recover(bag)
+    report = fst_bag.recover(bag)
     want = sum(n for e, n, _ in per_chunk if e <= end - 100)
     assert report.messages == want and report.dropped_bytes > 0
     with AnyReader([bag]) as anyreader:
@@ -627,11 +642,11 @@ def test_recover_leaves_healthy_bag_alone_and_fixes_only_metadata(tmp_path, samp
     bag = tmp_path / 'sample'
     shutil.copytree(sample_bag, bag)
     before = {p.name: p.read_bytes() for p in bag.iterdir()}
-    report = bagio.recover(bag)
+    report = fst_bag.recover(bag)
     assert not report.changed
     assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
     (bag / 'metadata.yaml').unlink()
-    report = bagio.recover(bag)
+    report = fst_bag.recover(bag)
     assert report.changed and not report.rewrote_mcap
     assert (bag / 'metadata.yaml').read_bytes() == before['metadata.yaml']
     assert _mcap(bag).read_bytes() == before['sample_0.mcap']
@@ -660,9 +675,6 @@ def test_clear_errors(tmp_path):
         writer.write('/a', b'\x00\x01\x00\x00', 1.5)
     with pytest.raises(BagError, match='2\\*\\*63'):
         writer.write('/a', b'\x00\x01\x00\x00', -1)
-    from std_msgs.msg import Int32
-    with pytest.raises(BagError, match='std_msgs/msg/Int32'):
-        writer.write_msg('/a', Int32(data=1), 1)
     writer.close()
     writer.close()
     shutil.copytree(tmp_path / 'empty', tmp_path / 'empty_ok')
@@ -719,10 +731,12 @@ def test_cli_info_verify_and_recover(tmp_path, sample_bag, expected, capsys):
     assert bag_cli.main(['info', str(bag), '--verify']) == 1
     assert 'not finalised' in capsys.readouterr().out
     assert bag_cli.main(['recover', str(bag)]) == 0
-    assert 'sample_0.mcap.orig' in capsys.readouterr().out
+    assert f'kept in {tmp_path / "sample.orig"}/: sample_0.mcap, metadata.yaml' in \
+        capsys.readouterr().out
     assert bag_cli.main(['info', str(bag / 'nope')]) == 2
     assert 'error' in capsys.readouterr().err
-    assert os.path.exists(bag / 'sample_0.mcap.orig')
+    assert os.path.exists(tmp_path / 'sample.orig' / 'sample_0.mcap')
+    assert sorted(p.name for p in bag.iterdir()) == ['metadata.yaml', 'sample_0.mcap']
 
 
 def test_info_of_a_bag_cut_before_its_first_byte_says_so(tmp_path, capsys):

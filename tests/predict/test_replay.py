@@ -13,9 +13,10 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
-from fst_ros.bag.bagio import BagError, BagReader
+from fst_ros.bag import BagError, BagReader
 from fst_ros.cli.replay import main
 from fst_ros.predict.replay import replay, resolve_parameters
+from fst_ros.ros.messages import decode
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
 CASES = {'underground_run': {}, 'underground_run_odom': {'input_mode': 'odometry'},
@@ -88,7 +89,7 @@ def test_faulty_bag_gives_diagnostics_not_a_crash(tmp_path, small_table_file):
     # the diagnostics in the output bag say so
     reader = BagReader(tmp_path / 'out')
     levels = set()
-    for msg in reader.read_msgs(['/diagnostics']):
+    for msg in decode(reader.messages(['/diagnostics'])):
         levels |= {(st.name, st.level) for st in msg.msg.status}
     assert ('fst_ros predictor: inputs', b'\x01') in levels
     assert ('fst_ros predictor: inputs', b'\x03') in levels        # stale during the gap
@@ -105,7 +106,7 @@ def test_replay_is_deterministic_to_the_byte(tmp_path, small_table_file):
 
 def test_truncated_bag_replays_what_it_holds(tmp_path, small_table_file):
     """A bag that ends mid-write (killed recorder): the complete chunks are replayed."""
-    from fst_ros.bag.bagio import BagWriter
+    from fst_ros.bag import BagWriter
     src = tmp_path / 'cut'
     reader = BagReader(BAGS / 'underground_run')
     with BagWriter(src, chunk_size=32_768, flush_period_s=None) as w:
@@ -179,7 +180,7 @@ def test_live_node_fed_the_bag_matches_the_replay(name, rate, until, tmp_path,
         node.send_signal(signal.SIGINT)
         out, _ = node.communicate(timeout=30)
     assert node.returncode == 0, out
-    live = [m.msg.wrench.force.z for m in BagReader(rec).read_msgs(['/contact_force'])]
+    live = [m.msg.wrench.force.z for m in decode(BagReader(rec).messages(['/contact_force']))]
     res = replay(BAGS / name, tmp_path / 'offline', params, log=lambda m: None)
     offline = [-f for f in res.force]
     assert len(live) > 100
@@ -195,7 +196,7 @@ def _stamp_fault_bag(path, runs):
     from rclpy.serialization import serialize_message
 
     from fst_ros.msgs import cdr
-    from fst_ros.bag.bagio import BagWriter
+    from fst_ros.bag import BagWriter
     from fst_ros.msgs.topics import POSITION_TYPE, SPEED_TYPE
     log = 1_700_000_000 * 10 ** 9
     with BagWriter(path, flush_period_s=None) as w:

@@ -195,7 +195,7 @@ def test_installed_executable_publishes_records_and_stops_cleanly(ros, ros_domai
 
 
 def test_killed_node_leaves_a_recoverable_bag(ros, ros_domain_id, small_table_file, tmp_path):
-    from fst_ros.bag.bagio import BagReader, recover
+    from fst_ros.bag import BagReader, recover
     bag = tmp_path / 'killed'
     proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
                              f'record_bag:={bag}', 'input_reliability:=reliable')
@@ -260,7 +260,7 @@ def test_odometry_input_and_topic_remapping(ros, small_table_file):
 
 
 def test_sigterm_closes_the_bag_cleanly(ros_domain_id, small_table_file, tmp_path):
-    from fst_ros.bag.bagio import BagReader
+    from fst_ros.bag import BagReader
     bag = tmp_path / 'term'
     proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
                              f'record_bag:={bag}', 'diagnostics_period_s:=0.2')

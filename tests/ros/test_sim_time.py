@@ -19,7 +19,7 @@ def _clock(ns):
 
 
 def test_sim_time_drives_diagnostics_and_recording(ros, small_table_file, tmp_path):
-    from fst_ros.bag.bagio import BagReader
+    from fst_ros.bag import BagReader
     from fst_ros.ros.predictor import PredictorNode
     bag = tmp_path / 'sim'
     node = ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[

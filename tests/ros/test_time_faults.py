@@ -90,7 +90,7 @@ def test_clock_jump_back_resets_the_inputs_at_once(ros, small_table_file):
 def test_a_paused_clock_still_flushes_the_recording(ros, small_table_file, tmp_path):
     """The bag's flush timer runs on the steady clock: nothing was flushed while /clock
     was paused, so a crash then lost everything."""
-    from fst_ros.bag.bagio import BagReader
+    from fst_ros.bag import BagReader
     bag = tmp_path / 'paused'
     node, (ps, pp) = _setup(ros, Parameter('use_sim_time', value=True),
                             Parameter('table_file', value=str(small_table_file)),

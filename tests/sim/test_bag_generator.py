@@ -192,7 +192,8 @@ def test_stamps_increase_rates_latency_publish_time(name):
 @pytest.mark.parametrize('name', NAMES)
 def test_cdr_is_what_rclpy_reads_and_writes(name):
     from rclpy.serialization import deserialize_message, serialize_message
-    from fst_ros.bag.bagio import BagReader, message_class
+    from fst_ros.bag import BagReader
+    from fst_ros.ros.messages import message_class
     msgs, _ = bundled(name)
     reader = BagReader(BAGS / name)
     seen = {}
