@@ -58,6 +58,12 @@ def _escape(text):
     return ''.join(out)
 
 
+@functools.lru_cache(maxsize=4096)
+def _analyze(scalar):
+    """PyYAML's ScalarAnalysis of ``scalar`` (depends only on it: allow_unicode is always on)."""
+    return yaml.emitter.Emitter.analyze_scalar(_ANALYZER, scalar)
+
+
 class YamlCppDumper(yaml.SafeDumper):
     """SafeDumper writing yaml-cpp's block style (see the module docstring)."""
 
@@ -79,6 +85,10 @@ class YamlCppDumper(yaml.SafeDumper):
         self.stream.write(data)
         self.write_indicator('"', False)
 
+    def analyze_scalar(self, scalar):
+        """PyYAML's analysis of ``scalar``, cached (the same few strings recur every second)."""
+        return _analyze(scalar)
+
     def ignore_aliases(self, data):
         """Never write anchors and aliases (the same map may appear twice)."""
         return True
@@ -97,6 +107,7 @@ class YamlCppDumper(yaml.SafeDumper):
         raise TypeError(f'cannot write {type(data).__name__} to YAML')
 
 
+_ANALYZER = YamlCppDumper(None, allow_unicode=True)
 YamlCppDumper.add_representer(str, YamlCppDumper.represent_str)
 YamlCppDumper.add_representer(type(None), YamlCppDumper.represent_none)
 YamlCppDumper.add_representer(tuple, YamlCppDumper.represent_list)
