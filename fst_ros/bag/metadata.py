@@ -91,9 +91,15 @@ def bag_metadata(topics, files, custom_data, ros_distro):
     }
 
 
-def metadata_yaml(metadata):
-    """Return the metadata.yaml text for a BagMetadata map (as rosbag2's MetadataIo)."""
-    return yaml_dump({'rosbag2_bagfile_information': metadata})
+def metadata_yaml(metadata, serialized=None):
+    """Return the metadata.yaml text for a BagMetadata map (as rosbag2's MetadataIo).
+
+    ``serialized``: ``yaml_dump(metadata)`` (the text of the ``rosbag2`` MCAP record) if at
+    hand already; the result is the same as ``yaml_dump({'rosbag2_bagfile_information':
+    metadata})``, the map's lines indented under the key, without a second dump.
+    """
+    text = yaml_dump(metadata) if serialized is None else serialized
+    return 'rosbag2_bagfile_information:\n  ' + text.replace('\n', '\n  ')
 
 
 def read_metadata(bag_dir):

@@ -9,6 +9,9 @@ metadata v<=8.
 """
 from __future__ import annotations
 
+import functools
+import json
+
 import yaml
 
 from fst_ros.bag.common import BagError
@@ -127,4 +130,10 @@ def qos_profiles_yaml(qos=None):
 
     ``qos`` takes the forms of :func:`normalize_qos`; the same list goes into metadata.yaml.
     """
-    return yaml_dump(normalize_qos(qos))
+    return _profiles_yaml(json.dumps(normalize_qos(qos)))
+
+
+@functools.lru_cache(maxsize=64)
+def _profiles_yaml(profiles_json):
+    """yaml_dump of a QoS list given as JSON (cached: a bag has a handful of distinct lists)."""
+    return yaml_dump(json.loads(profiles_json))

@@ -170,9 +170,9 @@ class BagWriter:
                                 enable_data_crcs=False)
             self._add_message = self._mcap.add_message
             self._mcap.start(PROFILE, LIBRARY)
-            self._add_metadata_record(final=False)
+            serialized = self._add_metadata_record(final=False)
             self._out.flush()
-            self._write_metadata_yaml()
+            self._write_metadata_yaml(serialized)
         except BaseException:
             self._out.close()
             raise
@@ -310,13 +310,13 @@ class BagWriter:
                 return
             self._closed = True
             try:
-                self._add_metadata_record(final=True)
+                serialized = self._add_metadata_record(final=True)
                 self._mcap.finish()
                 self._out.flush()
             finally:
                 self._out.close()
             self._after_chunk()
-            self._write_metadata_yaml()
+            self._write_metadata_yaml(serialized)
 
     def __enter__(self):
         return self
@@ -399,11 +399,15 @@ class BagWriter:
         return bag_metadata(topics, files, self._custom_data, self._ros_distro)
 
     def _add_metadata_record(self, final):
-        self._mcap.add_metadata(METADATA_RECORD, {
-            'serialized_metadata': yaml_dump(self._metadata(final=final))})
+        """Add the ``rosbag2`` record; returns its text (the same map as metadata.yaml's)."""
+        serialized = yaml_dump(self._metadata(final=final))
+        self._mcap.add_metadata(METADATA_RECORD, {'serialized_metadata': serialized})
+        return serialized
 
-    def _write_metadata_yaml(self):
-        write_text_atomic(self.metadata_path, metadata_yaml(self._metadata(final=self._closed)),
-                          self._fsync)
+    def _write_metadata_yaml(self, serialized=None):
+        """Write metadata.yaml (``serialized``: the dump of the same map, if at hand)."""
+        if serialized is None:
+            serialized = yaml_dump(self._metadata(final=self._closed))
+        write_text_atomic(self.metadata_path, metadata_yaml(None, serialized), self._fsync)
         self._yaml_written = time.monotonic()
         self._yaml_state = self._state()

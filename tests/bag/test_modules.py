@@ -15,8 +15,8 @@ from mcap.records import Chunk, MessageIndex
 from mcap.stream_reader import StreamReader
 
 import fst_ros.bag.writer as writer_module
-from fst_ros.bag import (BagError, BagReader, BagWriter, orig_dir, recover, rihs01_hash,
-                         type_description_hash, yaml_dump)
+from fst_ros.bag import (BagError, BagReader, BagWriter, metadata_yaml, orig_dir, recover,
+                         rihs01_hash, type_description_hash, yaml_dump)
 from fst_ros.cli import bag as bag_cli
 from fst_ros.msgs import topics
 
@@ -35,6 +35,9 @@ TYPES = sorted({topics.SPEED_TYPE, topics.POSITION_TYPE, topics.ODOMETRY_TYPE, t
 def test_yaml_dump_reproduces_the_bundled_metadata_yaml_byte_for_byte(path):
     text = path.read_text(encoding='utf-8')
     assert yaml_dump(yaml.safe_load(text)) == text
+    # metadata.yaml from the rosbag2 record's text without dumping twice: the same bytes
+    metadata = yaml.safe_load(text)['rosbag2_bagfile_information']
+    assert metadata_yaml(metadata) == metadata_yaml(None, yaml_dump(metadata)) == text
 
 
 EDGE = ['', 'plain text', 'null', '~', 'true', 'No', '1.0', '1_000', '0x1f', '-a', 'a:b', 'a #b',
