@@ -3,8 +3,9 @@
 The library does the reading: ``mcap.reader.make_reader`` (a SeekingReader) gives the Header,
 the summary (schemas, channels, statistics, chunk indexes, metadata indexes) and the metadata
 records of a finalised file; ``mcap.stream_reader.StreamReader`` reads a file record by record;
-``breakup_chunk`` and ``get_chunk_data_stream`` give a chunk's records (decompressed, chunk CRC
-checked when the writer stored one).  What only we need, and the library does not do, is kept:
+``get_chunk_data_stream`` gives a chunk's records (decompressed, chunk CRC checked when the
+writer stored one) and the record classes parse Schema, Channel, Metadata and Footer records.
+What only we need, and the library does not do, is kept:
 
 - deciding whether a file is finalised: the library reads whatever the footer points at and
   never checks the summary CRC; a damaged or partial summary must send us to the scan, not to
@@ -13,6 +14,8 @@ checked when the writer stored one).  What only we need, and the library does no
   truncated record; we keep every record before it, take a chunk only when all its records
   parse, and note where the usable data ends (``valid_bytes``) and why, so that the reader can
   report the dropped bytes and :func:`~fst_ros.bag.recovery.recover` can rewrite the file;
+- framing the records inside a chunk: ``breakup_chunk`` trusts their lengths, so a damaged
+  length reads past its record; every length is checked against the chunk first;
 - the Message records of a chunk for the log-time merge (:func:`chunk_messages`):
   ``SeekingReader.iter_messages`` yields the same order but builds a Message object per
   record and compares heap entries in Python, about 4x slower, which would slow ``fst-replay``.
@@ -31,10 +34,11 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema, Statistics
-from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
+from mcap.stream_reader import StreamReader, get_chunk_data_stream
 
 from fst_ros.bag.common import MAGIC, METADATA_RECORD, PROFILE, BagError
 from fst_ros.bag.metadata import Span
+from fst_ros.bag.yamlio import yaml_problem
 
 __all__ = ['ChunkRef', 'McapFile', 'chunk_messages', 'load']
 
@@ -57,7 +61,7 @@ except ImportError:                                 # pragma: no cover - zstd is
 
 #: what reading damaged bytes with the library can raise
 READ_ERRORS = (McapError, _Corrupt, struct.error, UnicodeDecodeError, ValueError, RuntimeError,
-               zlib.error, _ZstdError)
+               OverflowError, zlib.error, _ZstdError)
 
 
 @dataclasses.dataclass
@@ -113,7 +117,8 @@ def _rosbag2_map(record, where, warnings):
     try:
         loaded = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        warnings.append(f'{where}: rosbag2 metadata record is not valid YAML: {exc}')
+        warnings.append(f'{where}: rosbag2 metadata record is not valid YAML: '
+                        f'{yaml_problem(exc)}')
         return None
     return loaded if isinstance(loaded, dict) else None
 
@@ -262,10 +267,13 @@ def _scan(mfile, f, warnings):
             warnings.append(_stop_reason(f, pos, size, path, exc))
             break
         end = f.tell()
+        opcode, length = _peek(f, pos, size)
+        f.seek(end)
         try:
+            if end != pos + 9 + length:
+                raise _Corrupt(f'its fields take {end - pos - 9} of its {length} bytes')
             _take(mfile, record, pos, end, loose, warnings)
         except READ_ERRORS as exc:
-            opcode = _peek(f, pos, size)[0]
             warnings.append(f'{path}: corrupt {_opname(opcode)} record at byte {pos} ({exc}); '
                             'ignored with the rest')
             break
@@ -309,19 +317,61 @@ def _take(mfile, record, pos, end, loose, warnings):
         mfile.rosbag2 = _rosbag2_map(record, mfile.path, warnings) or mfile.rosbag2
 
 
-def _take_chunk(mfile, chunk, pos):
-    """Take a chunk's schemas, channels and message counts, only if all its records parse."""
+def _chunk_data(chunk):
+    """Return the records of a library Chunk (decompressed, CRC checked), as bytes."""
     if chunk.compression == '' and len(chunk.data) != chunk.uncompressed_size:
         raise _Corrupt(f'chunk holds {len(chunk.data)} bytes, header says '
                        f'{chunk.uncompressed_size}')
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    raw = stream.read(size)
+    if len(raw) != chunk.uncompressed_size:
+        raise _Corrupt(f'chunk holds {len(raw)} bytes, header says {chunk.uncompressed_size}')
+    return raw
+
+
+def _records(raw):
+    """Yield (opcode, body start, body end) of the records in ``raw``; _Corrupt on overrun.
+
+    (The library's ``breakup_chunk`` trusts the lengths inside a chunk: a damaged one makes it
+    read past its record or fail deep inside; here every length is checked first.)
+    """
+    pos, size = 0, len(raw)
+    while pos < size:
+        if pos + 9 > size:
+            raise _Corrupt(f'record header overruns chunk at {pos}')
+        opcode, length = _RECORD_HEADER.unpack_from(raw, pos)
+        end = pos + 9 + length
+        if end > size:
+            raise _Corrupt(f'record of {length} bytes overruns chunk at {pos}')
+        yield opcode, pos + 9, end
+        pos = end
+
+
+def _read_record(cls, raw, lo, hi):
+    """Parse one Schema or Channel with the library; _Corrupt if it needs more than its bytes."""
+    stream = ReadDataStream(io.BytesIO(raw[lo:hi]))
+    record = cls.read(stream)
+    if stream.count != hi - lo:
+        raise _Corrupt(f'{cls.__name__} record fields do not fill the record')
+    return record
+
+
+def _take_chunk(mfile, chunk, pos):
+    """Take a chunk's schemas, channels and message counts, only if all its records parse."""
+    raw = _chunk_data(chunk)
     span, schemas, channels, counted = Span(), {}, {}, []
-    for record in breakup_chunk(chunk, validate_crc=True):
-        if isinstance(record, Message):
-            counted.append((record.channel_id, record.log_time))
-            span.add(record.log_time)
-        elif isinstance(record, Schema):
+    for opcode, lo, hi in _records(raw):
+        if opcode == _OP_MESSAGE:
+            if hi - lo < _MESSAGE_HEADER.size:
+                raise _Corrupt('message record too short')
+            cid, _, log, _ = _MESSAGE_HEADER.unpack_from(raw, lo)
+            counted.append((cid, log))
+            span.add(log)
+        elif opcode == Opcode.SCHEMA:
+            record = _read_record(Schema, raw, lo, hi)
             schemas[record.id] = record
-        elif isinstance(record, Channel):
+        elif opcode == Opcode.CHANNEL:
+            record = _read_record(Channel, raw, lo, hi)
             channels[record.id] = record
     mfile.schemas.update(schemas)
     mfile.channels.update(channels)
@@ -344,15 +394,9 @@ def chunk_messages(path, ref):
             return out
         f.seek(ref.offset + _RECORD_HEADER.size)
         chunk = Chunk.read(ReadDataStream(f))
-    if chunk.compression == '' and len(chunk.data) != chunk.uncompressed_size:
-        raise _Corrupt(f'chunk holds {len(chunk.data)} bytes, header says '
-                       f'{chunk.uncompressed_size}')
-    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
-    raw = stream.read(size)
-    if len(raw) != chunk.uncompressed_size:
-        raise _Corrupt(f'chunk holds {len(raw)} bytes, header says {chunk.uncompressed_size}')
+    raw = _chunk_data(chunk)
     out = []
-    pos = 0
+    pos, size = 0, len(raw)
     record_header, message_header = _RECORD_HEADER.unpack_from, _MESSAGE_HEADER.unpack_from
     while pos < size:
         if pos + 9 > size:

@@ -19,7 +19,7 @@ import yaml
 from fst_ros.bag.common import (DEFAULT_ROS_DISTRO, INT64_MAX, MESSAGE_ENCODING, METADATA_FILE,
                                 METADATA_VERSION, STORAGE_IDENTIFIER, BagError)
 from fst_ros.bag.qos import normalize_qos
-from fst_ros.bag.yamlio import yaml_dump
+from fst_ros.bag.yamlio import yaml_dump, yaml_problem
 
 __all__ = ['Span', 'bag_metadata', 'default_distro', 'metadata_mismatches', 'metadata_yaml',
            'read_metadata', 'topic_metadata', 'write_text_atomic']
@@ -110,7 +110,7 @@ def read_metadata(bag_dir):
     except OSError as exc:
         raise BagError(f'{path}: cannot read: {exc.strerror}') from None
     except yaml.YAMLError as exc:
-        raise BagError(f'{path}: not valid YAML: {exc}') from None
+        raise BagError(f'{path}: not valid YAML: {yaml_problem(exc)}') from None
     if not isinstance(loaded, dict) or not isinstance(
             loaded.get('rosbag2_bagfile_information'), dict):
         raise BagError(f'{path}: no rosbag2_bagfile_information mapping')

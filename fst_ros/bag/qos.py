@@ -15,7 +15,7 @@ import json
 import yaml
 
 from fst_ros.bag.common import BagError
-from fst_ros.bag.yamlio import yaml_dump
+from fst_ros.bag.yamlio import yaml_dump, yaml_problem
 from fst_ros.msgs.topics import DEFAULT_QOS
 
 __all__ = ['QOS_KEYS', 'normalize_qos', 'qos_profiles_yaml']
@@ -116,7 +116,8 @@ def normalize_qos(qos=None):
         try:
             loaded = yaml.safe_load(qos) if qos.strip() else []
         except yaml.YAMLError as exc:
-            raise BagError(f'offered_qos_profiles is not valid YAML: {exc}') from None
+            problem = yaml_problem(exc)
+            raise BagError(f'offered_qos_profiles is not valid YAML: {problem}') from None
         return normalize_qos(loaded or [])
     if isinstance(qos, dict) or hasattr(qos, 'history'):
         qos = [qos]

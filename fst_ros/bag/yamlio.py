@@ -18,7 +18,7 @@ import re
 
 import yaml
 
-__all__ = ['yaml_dump']
+__all__ = ['yaml_dump', 'yaml_problem']
 
 _PLAIN_RE = re.compile(r'[A-Za-z0-9_/]([A-Za-z0-9_/.\- ]*[A-Za-z0-9_/.\-])?')
 _NEVER_FOLD = 1 << 30
@@ -126,3 +126,10 @@ def yaml_dump(node):
     if text.endswith('\n...\n'):        # PyYAML's document end after a bare plain scalar
         text = text[:-4]
     return text[:-1]
+
+
+def yaml_problem(exc):
+    """Return a YAMLError as one line: the problem and where ('line 3, column 7')."""
+    mark = getattr(exc, 'problem_mark', None)
+    problem = getattr(exc, 'problem', None) or str(exc).split('\n')[0]
+    return f'{problem} (line {mark.line + 1}, column {mark.column + 1})' if mark else problem

@@ -45,13 +45,25 @@ def format_time_point(ns):
     return f'{stamp}.{frac:09d} ({format_seconds(ns)})'
 
 
+def _map(value):
+    """``value`` if it is a map, else an empty one (metadata.yaml may be hand-edited)."""
+    return value if isinstance(value, dict) else {}
+
+
+def _int(value):
+    """``value`` if it is an int (not a bool), else 0."""
+    return value if isinstance(value, int) and not isinstance(value, bool) else 0
+
+
 def format_info(metadata, bag_size):
     """Return the `ros2 bag info` text of a BagMetadata map (``bag_size`` in bytes)."""
-    start = (metadata.get('starting_time') or {}).get('nanoseconds_since_epoch', 0)
-    duration = (metadata.get('duration') or {}).get('nanoseconds', 0)
+    metadata = _map(metadata)
+    start = _int(_map(metadata.get('starting_time')).get('nanoseconds_since_epoch', 0))
+    duration = _int(_map(metadata.get('duration')).get('nanoseconds', 0))
     if not metadata.get('message_count'):
         start = duration = 0                 # no messages: no time span (not int64 max)
     files = metadata.get('relative_file_paths') or []
+    files = files if isinstance(files, list) else [files]
     lines = ['',
              'Files:             ' + ('\n' + _INDENT).join(str(f) for f in files),
              f'Bag size:          {format_size(bag_size)}',
@@ -62,8 +74,10 @@ def format_info(metadata, bag_size):
              f'End:               {format_time_point(start + duration)}',
              f'Messages:          {metadata.get("message_count", 0)}']
     topics = []
-    for entry in metadata.get('topics_with_message_count') or []:
-        meta = entry.get('topic_metadata') or {}
+    entries = metadata.get('topics_with_message_count') or []
+    for entry in entries if isinstance(entries, list) else []:
+        entry = _map(entry)
+        meta = _map(entry.get('topic_metadata'))
         topics.append(f'Topic: {meta.get("name")} | Type: {meta.get("type")} | '
                       f'Count: {entry.get("message_count")} | '
                       f'Serialization Format: {meta.get("serialization_format")}')
@@ -75,7 +89,8 @@ def _load_metadata(bag):
     """Return (BagMetadata map, bag size in bytes, note or None) for a bag dir or .mcap."""
     if bag.is_dir() and (bag / METADATA_FILE).is_file():
         metadata = read_metadata(bag)
-        files = [bag / Path(str(f)).name for f in metadata.get('relative_file_paths') or []]
+        names = metadata.get('relative_file_paths') or []
+        files = [bag / Path(str(f)).name for f in (names if isinstance(names, list) else [])]
         return metadata, sum(f.stat().st_size for f in files if f.is_file()), None
     reader = BagReader(bag)
     notes = [] if bag.is_file() else [f'{bag}: no metadata.yaml, read from the .mcap data']

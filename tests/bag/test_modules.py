@@ -399,3 +399,21 @@ def test_recover_keeps_the_originals_beside_the_bag_and_refuses_to_overwrite(tmp
     assert err.startswith('fst-bag: error: ') and err.count('\n') == 1 and 'other.orig' in err
     assert {p.name: p.read_bytes() for p in other.iterdir()} == before
     assert list((tmp_path / 'other.orig').iterdir()) == []
+
+
+@pytest.mark.parametrize('line', ['  topics_with_message_count: 5', '  files: 7',
+                                  '  relative_file_paths: 7', '  duration: 5', '    - 5',
+                                  '  starting_time: [1]', '  storage_identifier: [a]',
+                                  '        offered_qos_profiles: 3', '  x: [1'])
+def test_cli_reports_a_hand_edited_metadata_yaml_without_a_traceback(tmp_path, capsys, line):
+    bag = tmp_path / 'edited'
+    _killed_bag(bag)
+    lines = (bag / 'metadata.yaml').read_text().split('\n')
+    key = line.strip().split(':')[0]
+    at = next((k for k, text in enumerate(lines) if text.strip().startswith(key)), 5)
+    lines[at] = line
+    (bag / 'metadata.yaml').write_text('\n'.join(lines))
+    assert bag_cli.main(['info', str(bag), '--verify']) in (1, 2)
+    assert bag_cli.main(['recover', str(bag)]) in (0, 2)
+    err = capsys.readouterr().err
+    assert 'Traceback' not in err and all(e.startswith('fst-bag: ') for e in err.splitlines())
