@@ -129,7 +129,19 @@ class BagWriter:
     ``fsync=True`` also fsyncs every chunk and metadata.yaml.  ``ros_distro`` (default
     $ROS_DISTRO, else 'jazzy') and ``custom_data`` (str -> str) go into the metadata.  Every
     public method takes an internal lock, so callbacks of a multi-threaded executor may write
-    concurrently.  See the module docstring for what reaches the disk when.
+    concurrently.
+
+    When data reaches the disk (each time: the closed chunk and its message indexes in one OS
+    write; a SIGKILL loses at most the open chunk):
+
+    - the open chunk reaches ``chunk_size`` bytes (checked by every :meth:`write`);
+    - a message in it has waited its topic's flush period: the open chunk must be closed by
+      min(arrival + period) over its messages; :meth:`write` and :meth:`flush_due` (call it
+      from a wall-time timer) close it once that time has passed, and do nothing otherwise;
+    - :meth:`flush` (at once) and :meth:`close` (then the summary and footer).
+
+    ``metadata.yaml`` describes only data on disk: rewritten at open, on a new topic, after a
+    chunk (at most once per writer flush period) and by :meth:`flush`, never when unchanged.
     """
 
     def __init__(self, bag_dir, *, chunk_size=DEFAULT_CHUNK_SIZE, flush_period_s=1.0,
