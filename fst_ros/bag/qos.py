@@ -5,7 +5,7 @@ qos.cpp ``convert<rclcpp::QoS>``): policy values are the rmw strings, durations 
 The same list goes into ``metadata.yaml`` and the channel metadata ``offered_qos_profiles``;
 rosbags reads a topic only if both are equal.  :func:`normalize_qos` also accepts an
 ``rclpy.qos.QoSProfile`` (duck-typed: nothing here imports rclpy) and the integer codes of
-metadata v<=8.
+metadata v<=8.  The mcap library stores channel metadata as opaque strings and knows no QoS.
 """
 from __future__ import annotations
 

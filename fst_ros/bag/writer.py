@@ -29,6 +29,13 @@ chunk per 10 s, while a topic with 1 s reaches disk within about 1 s.  ``metadat
 written at open, on every new topic, after a chunk (at most once per writer flush period) and
 on :meth:`flush`, always describing only data already on disk; :meth:`close` finishes the MCAP
 (summary, statistics, footer) and writes the final ``metadata.yaml``.
+
+What is ours and why: the library's Writer writes each piece of a chunk to its stream in
+several calls and closes chunks only by size, and knows nothing of rosbag2's metadata.yaml;
+so the one-write-per-chunk output, the wall-time rule, the per-topic counts behind
+metadata.yaml and the argument checks (BagError naming the topic) are kept here.
+Throughput: ``Writer.add_message`` costs about 4 us a message in Python, about twice the old
+hand-written writer's whole ``write`` (``benchmarks/bench_bag.py``).
 """
 from __future__ import annotations
 
