@@ -2,15 +2,17 @@
 
 ``fst-bag info BAG [--verify]`` prints what ``ros2 bag info`` prints, from metadata.yaml (a bare
 .mcap: from its summary); ``--verify`` re-counts the records of the .mcap file(s) and reports
-every difference.  ``fst-bag recover BAG`` turns a bag whose writer was killed into a finalised
-one (see :func:`fst_ros.bag.bagio.recover`).
+every difference (exit code 1).  ``fst-bag recover BAG`` turns a bag whose writer was killed into
+a finalised one and keeps the original files in the sibling directory ``BAG.orig/`` (see
+:func:`fst_ros.bag.recover`).  Bad input gives one ``fst-bag: error: ...`` line and exit code 2.
 """
 import argparse
 import sys
 import time
 from pathlib import Path
 
-from fst_ros.bag import bagio
+from fst_ros.bag import (METADATA_FILE, BagError, BagReader, metadata_mismatches, orig_dir,
+                         read_metadata, recover)
 
 _INDENT = ' ' * 19  # width of the longest label, 'Topic information: '
 
@@ -43,13 +45,25 @@ def format_time_point(ns):
     return f'{stamp}.{frac:09d} ({format_seconds(ns)})'
 
 
+def _map(value):
+    """``value`` if it is a map, else an empty one (metadata.yaml may be hand-edited)."""
+    return value if isinstance(value, dict) else {}
+
+
+def _int(value):
+    """``value`` if it is an int (not a bool), else 0."""
+    return value if isinstance(value, int) and not isinstance(value, bool) else 0
+
+
 def format_info(metadata, bag_size):
     """Return the `ros2 bag info` text of a BagMetadata map (``bag_size`` in bytes)."""
-    start = (metadata.get('starting_time') or {}).get('nanoseconds_since_epoch', 0)
-    duration = (metadata.get('duration') or {}).get('nanoseconds', 0)
+    metadata = _map(metadata)
+    start = _int(_map(metadata.get('starting_time')).get('nanoseconds_since_epoch', 0))
+    duration = _int(_map(metadata.get('duration')).get('nanoseconds', 0))
     if not metadata.get('message_count'):
         start = duration = 0                 # no messages: no time span (not int64 max)
     files = metadata.get('relative_file_paths') or []
+    files = files if isinstance(files, list) else [files]
     lines = ['',
              'Files:             ' + ('\n' + _INDENT).join(str(f) for f in files),
              f'Bag size:          {format_size(bag_size)}',
@@ -60,8 +74,10 @@ def format_info(metadata, bag_size):
              f'End:               {format_time_point(start + duration)}',
              f'Messages:          {metadata.get("message_count", 0)}']
     topics = []
-    for entry in metadata.get('topics_with_message_count') or []:
-        meta = entry.get('topic_metadata') or {}
+    entries = metadata.get('topics_with_message_count') or []
+    for entry in entries if isinstance(entries, list) else []:
+        entry = _map(entry)
+        meta = _map(entry.get('topic_metadata'))
         topics.append(f'Topic: {meta.get("name")} | Type: {meta.get("type")} | '
                       f'Count: {entry.get("message_count")} | '
                       f'Serialization Format: {meta.get("serialization_format")}')
@@ -71,11 +87,12 @@ def format_info(metadata, bag_size):
 
 def _load_metadata(bag):
     """Return (BagMetadata map, bag size in bytes, note or None) for a bag dir or .mcap."""
-    if bag.is_dir() and (bag / bagio.METADATA_FILE).is_file():
-        metadata = bagio.read_metadata(bag)
-        files = [bag / Path(str(f)).name for f in metadata.get('relative_file_paths') or []]
+    if bag.is_dir() and (bag / METADATA_FILE).is_file():
+        metadata = read_metadata(bag)
+        names = metadata.get('relative_file_paths') or []
+        files = [bag / Path(str(f)).name for f in (names if isinstance(names, list) else [])]
         return metadata, sum(f.stat().st_size for f in files if f.is_file()), None
-    reader = bagio.BagReader(bag)
+    reader = BagReader(bag)
     notes = [] if bag.is_file() else [f'{bag}: no metadata.yaml, read from the .mcap data']
     notes += [f'warning: {w}' for w in reader.warnings]     # e.g. truncated mid-write
     return (reader.bag_metadata(), sum(p.stat().st_size for p in reader.files),
@@ -84,11 +101,11 @@ def _load_metadata(bag):
 
 def _verify(bag, metadata):
     """Return (problems, summary line) after re-counting the .mcap record by record."""
-    reader = bagio.BagReader(bag, scan=True)
+    reader = BagReader(bag, scan=True)
     actual = reader.bag_metadata()
     problems = list(reader.warnings)
     problems += reader.statistics_mismatches()
-    problems += bagio.metadata_mismatches(metadata, actual)
+    problems += metadata_mismatches(metadata, actual)
     if not reader.recovered.complete:
         problems.append('not finalised (no valid summary/footer): run `fst-bag recover`')
     done = (f're-counted {reader.message_count} messages in {reader.recovered.chunks} chunks '
@@ -115,7 +132,7 @@ def _info(args):
 
 
 def _recover(args):
-    report = bagio.recover(args.bag)
+    report = recover(args.bag)
     if not report.changed:
         print(f'{report.bag_dir}: finalised and metadata.yaml matches the data, nothing to do')
         return 0
@@ -126,7 +143,8 @@ def _recover(args):
         topics = ', '.join(f'{name} {count}' for name, count in report.topics.items())
         print(f'{report.bag_dir}: recovered {report.messages} messages into '
               f'{report.mcap_path.name} ({topics})')
-        print(f'damaged file(s) kept as {", ".join(p.name for p in report.originals)}; '
+        print(f'original file(s) kept in {orig_dir(report.bag_dir)}/: '
+              f'{", ".join(p.name for p in report.originals)}; '
               f'{report.dropped_bytes} bytes of incomplete data dropped')
     for warning in report.warnings:
         print(f'  note: {warning}')
@@ -147,7 +165,9 @@ def build_parser():
     info.set_defaults(func=_info)
     rec = sub.add_parser('recover', help='finalise a bag whose writer was killed',
                          description='Rewrite a killed bag in place into a finalised bag with '
-                                     'summary and a correct metadata.yaml; keeps <file>.orig.')
+                                     'summary and a correct metadata.yaml; the original files '
+                                     'move to the sibling directory BAG.orig/ (refused if it '
+                                     'exists).')
     rec.add_argument('bag', metavar='BAG', help='bag directory')
     rec.set_defaults(func=_recover)
     return parser
@@ -158,7 +178,7 @@ def main(args=None):
     parsed = build_parser().parse_args(args)
     try:
         return parsed.func(parsed)
-    except bagio.BagError as exc:
+    except BagError as exc:
         print(f'fst-bag: error: {exc}', file=sys.stderr)
         return 2
 

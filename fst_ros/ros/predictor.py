@@ -27,7 +27,7 @@ from rclpy.node import Node
 from fst_ros.paramset import ParameterError
 from fst_ros.msgs import payloads as m
 from fst_ros.msgs.topics import TOPICS
-from fst_ros.bag.bagio import BagError
+from fst_ros.bag import BagError
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
 from fst_ros.predict.parameters import (NODE_NAME, load_table, node_parameters, physical,
@@ -140,9 +140,9 @@ class PredictorNode(Node):
           known to be compatible with the unseen publisher) and a warning is logged.
 
         The type hash is the publishers' (the first valid one), else that of the installed
-        type description (:func:`fst_ros.bag.bagio.type_description_hash`).
+        type description (:func:`fst_ros.bag.type_description_hash`).
         """
-        from fst_ros.bag.bagio import BagWriter
+        from fst_ros.bag import BagWriter
         self.bag = BagWriter(self.p['record_bag'])
         self._bag_inputs = set()                  # input topics added to the bag so far
         self._input_qos_profile = input_qos_profile
@@ -156,7 +156,7 @@ class PredictorNode(Node):
         """(QoS profiles, type hash) of the publishers of ``topic`` (a :class:`Topic`) that
         the graph lists now (only this node's if ``own``); the hash falls back to the
         installed type description's."""
-        from fst_ros.bag.bagio import type_description_hash
+        from fst_ros.bag import type_description_hash
         me = (self.get_name(), self.get_namespace())
         infos = [i for i in self.get_publishers_info_by_topic(topic.name)
                  if i.topic_type == topic.type

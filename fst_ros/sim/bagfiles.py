@@ -1,6 +1,6 @@
 """The files of a run: its rosbag2 MCAP bag, track layout and fault list, and the collection.
 
-A bag (:func:`write_run`, :class:`fst_ros.bag.bagio.BagWriter`) holds the topics the predictor
+A bag (:func:`write_run`, :class:`fst_ros.bag.BagWriter`) holds the topics the predictor
 reads, named, typed and offered with the QoS of :mod:`fst_ros.msgs.topics`:
 
 - ``/speed`` (``geometry_msgs/msg/TwistStamped``, frame ``track``): ``twist.linear.x`` = the
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import yaml
 
-from fst_ros.bag.bagio import BagError, BagWriter, type_description_hash
+from fst_ros.bag import BagError, BagWriter, type_description_hash
 from fst_ros.msgs import cdr
 from fst_ros.msgs.topics import ODOMETRY_TYPE, POSITION_TYPE, SENSOR_QOS, SPEED_TYPE
 from fst_ros.sim.bundled import run_specs
@@ -114,7 +114,7 @@ def write_run(bag_dir, samples, *, speed_var=0.0, position_var=0.0, custom_data=
     ----------
     bag_dir : str or Path
         The bag directory; an existing bag there is replaced, anything else refused
-        (:class:`fst_ros.bag.bagio.BagError`).
+        (:class:`fst_ros.bag.BagError`).
     samples : iterable of fst_ros.sim.sensors.Sample
         In log-time order; log time and publish time (= stamp) are the samples'.
     speed_var, position_var : float

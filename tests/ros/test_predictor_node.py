@@ -101,7 +101,7 @@ INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 
 def _graph(ros, topic):
     """(offered QoS maps, type hash strings) of the publishers of ``topic`` in the graph."""
-    from fst_ros.bag.bagio import normalize_qos
+    from fst_ros.bag import normalize_qos
     infos = ros.client.get_publishers_info_by_topic(topic)
     return normalize_qos([i.qos_profile for i in infos]), {str(i.topic_type_hash) for i in infos}
 
@@ -116,7 +116,7 @@ def test_recording_stores_the_publishers_offered_qos_and_type_hash(ros, small_ta
     graph reports them), not the node's subscription QoS; topic_type_hash is the RIHS01 hash."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    from fst_ros.bag.bagio import BagReader, read_metadata, type_description_hash
+    from fst_ros.bag import BagReader, read_metadata, type_description_hash
     from fst_ros.msgs.topics import TOPICS
     from fst_ros.ros.predictor import PredictorNode
     bag = tmp_path / 'rec'
@@ -167,7 +167,7 @@ def test_recording_stores_the_publishers_offered_qos_and_type_hash(ros, small_ta
 
 def test_recording_an_input_the_graph_does_not_list_yet(ros, small_table_file, tmp_path):
     """Fallback: no publisher in the graph at the first message -> the subscription's QoS."""
-    from fst_ros.bag.bagio import BagReader, normalize_qos, type_description_hash
+    from fst_ros.bag import BagReader, normalize_qos, type_description_hash
     from fst_ros.msgs.topics import SPEED_TYPE, input_qos
     from fst_ros.ros.predictor import PredictorNode
     bag = tmp_path / 'rec'
@@ -287,7 +287,7 @@ def test_installed_executable_publishes_records_and_stops_cleanly(ros, ros_domai
 
 
 def test_killed_node_leaves_a_recoverable_bag(ros, ros_domain_id, small_table_file, tmp_path):
-    from fst_ros.bag.bagio import BagReader, recover
+    from fst_ros.bag import BagReader, recover
     bag = tmp_path / 'killed'
     proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
                              f'record_bag:={bag}', 'input_reliability:=reliable')
@@ -352,7 +352,7 @@ def test_odometry_input_and_topic_remapping(ros, small_table_file):
 
 
 def test_sigterm_closes_the_bag_cleanly(ros_domain_id, small_table_file, tmp_path):
-    from fst_ros.bag.bagio import BagReader
+    from fst_ros.bag import BagReader
     bag = tmp_path / 'term'
     proc = _start_executable(ros_domain_id, f'table_file:={small_table_file}',
                              f'record_bag:={bag}', 'diagnostics_period_s:=0.2')
