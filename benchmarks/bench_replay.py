@@ -10,7 +10,8 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from fst_ros.predict.replay import replay, resolve_parameters
+from fst_ros.predict.parameters import resolve_parameters
+from fst_ros.predict.replay import replay
 
 BAGS = Path(__file__).resolve().parents[1] / 'bags'
 CASES = [('underground_run', {}), ('underground_run_odom', {'input_mode': 'odometry'}),

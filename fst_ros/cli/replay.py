@@ -1,4 +1,4 @@
-"""``fst-replay BAG --out OUTBAG`` (offline) or ``--rate R`` (publish over DDS): the replay command.
+"""``fst-replay BAG --out OUTBAG`` (offline) or ``--rate R`` (over DDS): the replay command.
 
 The replay itself is :func:`fst_ros.predict.replay.replay`; ``--rate`` plays the bag with
 :func:`fst_ros.ros.player.play`.
@@ -14,7 +14,8 @@ from pathlib import Path
 
 from fst_ros.bag.bagio import BagError
 from fst_ros.paramset import ParameterError
-from fst_ros.predict.replay import plot, replay, resolve_parameters, summarize, summary_text
+from fst_ros.predict.parameters import resolve_parameters
+from fst_ros.predict.replay import plot, replay, summarize, summary_text
 
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from fst_ros.timedomain import analysis
 from fst_ros.timedomain.profile import SpeedProfile, kmh
 from fst_ros.timedomain.simulate import FESettings, default_duration, settle_time, simulate
+from fst_ros.vehicle.params import load_track_vehicle
 
 
 def build_parser():
@@ -69,10 +70,7 @@ def build_parser():
 
 def load_params(args):
     """(TrackParams, VehicleParams) from the files / reference and the overrides in args."""
-    from fst_ros.track.params import TrackParams
-    from fst_ros.vehicle.params import VehicleParams
-    track = TrackParams.from_yaml(args.track) if args.track else TrackParams.reference()
-    vehicle = VehicleParams.from_yaml(args.vehicle) if args.vehicle else VehicleParams.reference()
+    track, vehicle = load_track_vehicle(args.track, args.vehicle)
     if args.joints is not None:
         track = track.replace(slab_joints=args.joints)
     if args.zeta is not None:

@@ -22,6 +22,12 @@ DISPLACEMENT_TYPE = 'geometry_msgs/msg/PointStamped'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 
+#: frame_id of the inputs and outputs by default (REP 103: x along increasing chainage, z
+#: up); the node's ``track_frame`` parameter (config/predictor.yaml) can change it
+TRACK_FRAME = 'track'
+#: child_frame_id of the simulated /odom samples
+CHILD_FRAME = 'base_link'
+
 _ZERO = {'sec': 0, 'nsec': 0}
 
 

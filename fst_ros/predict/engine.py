@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fst_ros.msgs import cdr
+from fst_ros.msgs.topics import TRACK_FRAME
 from fst_ros.predict.monitor import ACCEPT, BAD, OLD, REANCHOR, InputMonitor
 from fst_ros.track.layout import TrackLayout
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
@@ -42,7 +43,7 @@ class Output:
 class EngineConfig:
     """Settings of the engine (SI units)."""
 
-    track_frame: str = 'track'
+    track_frame: str = TRACK_FRAME
     stale_timeout_s: float = 0.5
     max_position_jump_m: float = 5.0
     backwards_tolerance_m: float = 0.5

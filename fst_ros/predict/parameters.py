@@ -10,9 +10,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
-from fst_ros.paramset import ParameterError, config_path
+from fst_ros.paramset import ParameterError, config_path, read_yaml
 from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import VehicleParams, load_track_vehicle
 
@@ -64,13 +62,9 @@ _SPEC = [
 
 
 def node_defaults():
-    """Default values of the node parameters from config/predictor.yaml."""
-    path = config_path('predictor.yaml')
-    doc = yaml.safe_load(path.read_text())
-    try:
-        return doc[NODE_NAME]['ros__parameters']
-    except (KeyError, TypeError):
-        raise ParameterError(f'{path}: expected {NODE_NAME}: ros__parameters: ...') from None
+    """Default values of the node parameters: config/predictor.yaml, read as every ROS 2
+    parameters file is (:func:`read_params_file`)."""
+    return read_params_file(config_path('predictor.yaml'))
 
 
 def node_parameters():
@@ -121,6 +115,56 @@ def apply_overrides(track, vehicle, values):
     """Track/vehicle with ``{'track.EI1': ..., 'vehicle.kH': ...}`` applied (validated)."""
     tr, ve = _split_physical(values)
     return track.replace(**tr) if tr else track, vehicle.replace(**ve) if ve else vehicle
+
+
+# ---------------------------------------------------------------------------------------------
+# where requested values come from: the node gets them from rclpy (its overrides: -p and
+# params files merged by rcl); the replay and the defaults read parameters files here
+
+
+def read_params_file(path):
+    """The fst_predictor parameters of a ROS 2 parameters file (``/**`` first, then the node's
+    own section, as rcl merges them); ParameterError if unreadable.
+
+    Not ``rclpy.parameter.parameter_dict_from_yaml_file``: with a target node it raises for a
+    file that has only a ``/**`` section, and it returns Parameter messages to convert back.
+    """
+    doc = read_yaml(path, 'parameters file')
+    if not isinstance(doc, dict):
+        raise ParameterError(f'{path}: expected "{NODE_NAME}: ros__parameters: ..." mappings')
+    values = {}
+    for key in ('/**', NODE_NAME, f'/{NODE_NAME}'):
+        section = doc.get(key)
+        if section is None:
+            continue
+        params = section.get('ros__parameters') if isinstance(section, dict) else None
+        if not isinstance(params, dict):
+            raise ParameterError(f'{path}: {key}: expected a "ros__parameters:" mapping')
+        values.update(_flatten(params))
+    return values
+
+
+def _flatten(params, prefix=''):
+    """Nested ROS parameter mappings as dotted names (track: {EI1: ..} -> track.EI1)."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
+def resolve_parameters(overrides=None, params_file=None):
+    """Validated node parameter values (dict): config/predictor.yaml, then a params file, then
+    overrides, through the node's own validator
+    (:func:`validate_parameters`); ParameterError on bad input."""
+    requested = read_params_file(params_file) if params_file else {}
+    requested.update(overrides or {})
+    if requested.get('record_bag'):
+        raise ParameterError('record_bag is a parameter of the live node; fst-replay writes '
+                             'its output bag to --out')
+    return validate_parameters(requested)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -224,7 +268,7 @@ def validate_parameters(requested, *, create_dirs=True):
                                                          VehicleParams.reference())}
     _unknown(requested, sorted(set(node) | physical))
     values = {r.name: _typed(r, requested.get(r.name, r.default)) for r in rows}
-    track, vehicle = physical_from_files(values)
+    track, vehicle = load_track_vehicle(values['track_file'], values['vehicle_file'])
     phys = {k: v for k, v in requested.items() if k in physical}
     for key, value in phys.items():           # one at a time: the error names the parameter
         if isinstance(value, bool):
@@ -240,12 +284,6 @@ def validate_parameters(requested, *, create_dirs=True):
     if values['record_bag'] and create_dirs:
         check_output_directory(values['record_bag'], 'record_bag')
     return values
-
-
-def physical_from_files(params):
-    """(TrackParams, VehicleParams) from params['track_file'] / ['vehicle_file'] or the
-    reference files."""
-    return load_track_vehicle(params.get('track_file'), params.get('vehicle_file'))
 
 
 def physical(values):
@@ -290,5 +328,5 @@ def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
 
 __all__ = ['NODE_NAME', 'NodeParam', 'RCLPY_PARAMETERS', 'TrackParams', 'VehicleParams',
            'apply_overrides', 'check_output_directory', 'load_table', 'node_defaults',
-           'node_parameters', 'physical', 'physical_from_files', 'physical_parameters',
-           'validate_parameters']
+           'node_parameters', 'physical', 'physical_parameters', 'read_params_file',
+           'resolve_parameters', 'validate_parameters']

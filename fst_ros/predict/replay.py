@@ -22,13 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fst_ros.paramset import ParameterError, read_yaml
 from fst_ros.msgs import payloads as m
 from fst_ros.msgs import topics as msg_topics
 from fst_ros.bag.bagio import BagError, BagReader, BagWriter, type_description_hash
 from fst_ros.predict.engine import PredictorEngine, engine_config
-from fst_ros.predict.parameters import (NODE_NAME, check_output_directory, load_table, physical,
-                                    validate_parameters)
+from fst_ros.predict.parameters import NODE_NAME, check_output_directory, load_table, physical
 
 #: the input topics read in each input_mode, {bag topic: (engine input kind, type)}
 INPUT_TOPICS = {mode: {t.absolute: (kind, t.type)
@@ -66,55 +64,11 @@ class ReplayResult:
                                                            'force', 'rail', 'flags')}
 
 
-def read_params_file(path):
-    """The fst_predictor parameters of a ROS 2 parameters file (``/**`` first, then the node's
-    own section, as rcl merges them); ParameterError if unreadable.
-
-    Not ``rclpy.parameter.parameter_dict_from_yaml_file``: with a target node it raises for a
-    file that has only a ``/**`` section, and it returns Parameter messages to convert back.
-    """
-    doc = read_yaml(path, 'parameters file')
-    if not isinstance(doc, dict):
-        raise ParameterError(f'{path}: expected "{NODE_NAME}: ros__parameters: ..." mappings')
-    values = {}
-    for key in ('/**', NODE_NAME, f'/{NODE_NAME}'):
-        section = doc.get(key)
-        if section is None:
-            continue
-        params = section.get('ros__parameters') if isinstance(section, dict) else None
-        if not isinstance(params, dict):
-            raise ParameterError(f'{path}: {key}: expected a "ros__parameters:" mapping')
-        values.update(_flatten(params))
-    return values
-
-
-def _flatten(params, prefix=''):
-    """Nested ROS parameter mappings as dotted names (track: {EI1: ..} -> track.EI1)."""
-    out = {}
-    for key, value in params.items():
-        if isinstance(value, dict):
-            out.update(_flatten(value, f'{prefix}{key}.'))
-        else:
-            out[f'{prefix}{key}'] = value
-    return out
-
-
-def resolve_parameters(overrides=None, params_file=None):
-    """Validated node parameter values (dict): config/predictor.yaml, then a params file, then
-    overrides, through the node's own validator
-    (:func:`fst_ros.predict.parameters.validate_parameters`); ParameterError on bad input."""
-    requested = read_params_file(params_file) if params_file else {}
-    requested.update(overrides or {})
-    if requested.get('record_bag'):
-        raise ParameterError('record_bag is a parameter of the live node; fst-replay writes '
-                             'its output bag to --out')
-    return validate_parameters(requested)
-
-
 def replay(bag, out, params, *, progress=None, log=print):
     """Replay ``bag`` into the output bag ``out`` with node parameters ``params``.
 
-    ``params`` are the values of :func:`resolve_parameters`. Returns a :class:`ReplayResult`.
+    ``params`` are the values of :func:`fst_ros.predict.parameters.resolve_parameters`.
+    Returns a :class:`ReplayResult`.
     ``progress(done, total)`` reports messages processed. Raises BagError for an unreadable
     bag or one without the input topics, ParameterError for bad parameters or an unusable
     ``table_file`` or ``out``.

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fst_ros.msgs.topics import TOPICS
+from fst_ros.msgs.topics import CHILD_FRAME, TOPICS, TRACK_FRAME
 
 __all__ = ['CHILD_FRAME', 'NS', 'ODOM_TOPIC', 'POSITION_TOPIC', 'PositionSensor',
            'SPEED_TOPIC', 'Sample', 'SpeedSensor', 'TRACK_FRAME', 'Transport', 'gaussian',
@@ -28,10 +28,6 @@ __all__ = ['CHILD_FRAME', 'NS', 'ODOM_TOPIC', 'POSITION_TOPIC', 'PositionSensor'
            'uniform']
 
 NS = 1_000_000_000
-#: frame_id of every sample (REP 103: x along increasing chainage, z up)
-TRACK_FRAME = 'track'
-#: child_frame_id of the /odom samples
-CHILD_FRAME = 'base_link'
 #: the topics of the bags, as recorded (under the root namespace)
 SPEED_TOPIC = TOPICS['speed'].absolute
 POSITION_TOPIC = TOPICS['position'].absolute

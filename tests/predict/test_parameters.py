@@ -12,6 +12,7 @@ import pytest
 from fst_ros.paramset import ParameterError
 from fst_ros.cli import replay
 from fst_ros.ros import predictor
+from fst_ros.predict import parameters
 from fst_ros.predict.parameters import validate_parameters
 
 pytestmark = pytest.mark.ros
@@ -97,11 +98,11 @@ def test_params_file_is_validated_like_overrides(tmp_path, capsys):
     path.write_text('/**:\n  ros__parameters:\n    use_sim_time: false\n'
                     'fst_predictor:\n  ros__parameters:\n    stale_timeout_s: 2\n'
                     '    track:\n      EI1: 2.0e7\n')
-    values = replay.resolve_parameters(params_file=path)
+    values = parameters.resolve_parameters(params_file=path)
     assert values['stale_timeout_s'] == 2.0 and values['track.EI1'] == 2e7
     path.write_text('fst_predictor:\n  ros__parameters:\n    stale_timout_s: 2\n')
     with pytest.raises(ParameterError, match="did you mean stale_timeout_s"):
-        replay.resolve_parameters(params_file=path)
+        parameters.resolve_parameters(params_file=path)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -15,7 +15,8 @@ from rosbags.highlevel import AnyReader
 
 from fst_ros.bag.bagio import BagError, BagReader
 from fst_ros.cli.replay import main
-from fst_ros.predict.replay import replay, resolve_parameters
+from fst_ros.predict.parameters import resolve_parameters
+from fst_ros.predict.replay import replay
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
 CASES = {'underground_run': {}, 'underground_run_odom': {'input_mode': 'odometry'},
