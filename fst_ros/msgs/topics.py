@@ -29,6 +29,8 @@ TRACK_FRAME = 'track'
 CHILD_FRAME = 'base_link'
 
 _ZERO = {'sec': 0, 'nsec': 0}
+#: rmw's infinite duration (RMW_DURATION_INFINITE, 2**63 - 1 ns) as the graph reports it
+INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 
 
 def qos_map(*, history='keep_last', depth=10, reliability='reliable', durability='volatile',
@@ -40,13 +42,32 @@ def qos_map(*, history='keep_last', depth=10, reliability='reliable', durability
             'avoid_ros_namespace_conventions': False}
 
 
-#: rmw_qos_profile_default: what ``create_publisher(type, topic, 10)`` offers
+
+
+def as_offered(qos):
+    """The QoS map the ROS graph reports for a publisher created with ``qos``.
+
+    This is what rosbag2's recorder stores as a topic's ``offered_qos_profiles``: the graph
+    does not carry a publisher's history and depth (``unknown``, 0), a zero (default)
+    duration reads as infinite, and the rmw resolves a system-default liveliness to
+    ``automatic``; reliability and durability are the publisher's (checked against rclpy's
+    ``get_publishers_info_by_topic`` in tests/ros/test_qos.py).
+    """
+    out = dict(qos, history='unknown', depth=0)
+    for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+        out[key] = dict(INFINITE) if qos[key] == _ZERO else dict(qos[key])
+    if out['liveliness'] == 'system_default':
+        out['liveliness'] = 'automatic'
+    return out
+
+
+#: rmw_qos_profile_default: what ``create_publisher(type, topic, 10)`` asks for
 DEFAULT_QOS = qos_map()
 #: the node's outputs and /diagnostics: reliable keep-last 10 (what default subscribers expect)
 OUTPUT_QOS = DEFAULT_QOS
-#: what the simulated train's sensors offer (the bundled bags): reliable keep-last 10, as the
-#: graph reports a default publisher (liveliness resolved to automatic)
-SENSOR_QOS = qos_map(liveliness='automatic')
+#: what the simulated train's sensors (default publishers) offer as the graph reports it: the
+#: offered QoS of the input topics in the bundled bags, as rosbag2 would have recorded them
+SENSOR_QOS = as_offered(DEFAULT_QOS)
 #: /clock as rclpy's TimeSource subscribes it
 CLOCK_QOS = qos_map(depth=1, reliability='best_effort')
 #: queue depth of the input subscriptions

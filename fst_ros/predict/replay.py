@@ -100,7 +100,8 @@ def replay(bag, out, params, *, progress=None, log=print):
             writer.add_topic(name, wanted[name][1], topics[name].offered_qos_profiles,
                              hashes.get(name, ''))
         for name, typ in OUTPUTS.items():
-            writer.add_topic(name, typ, msg_topics.OUTPUT_QOS, type_description_hash(typ))
+            writer.add_topic(name, typ, msg_topics.as_offered(msg_topics.OUTPUT_QOS),
+                             type_description_hash(typ))
         next_diag = None
         done = 0
         first = last = None
