@@ -27,3 +27,46 @@ def test_make_targets_exist():
     for command in _setup_commands():
         target = command.split()[1]
         assert re.search(rf'^{target}:', makefile, re.M), target
+
+
+def _layout_rows():
+    """The paths named in the first column of the README's package-layout table."""
+    section = (REPO / 'README.md').read_text().split('## Package layout', 1)[1].split('\n## ')[0]
+    paths = []
+    for line in section.splitlines():
+        if line.startswith('| `'):
+            paths += re.findall(r'`([^`]+)`', line.split('|')[1])
+    return paths
+
+
+def test_package_layout_table_matches_the_tree():
+    """Every sub-package and top-level module of fst_ros is in the table, and nothing else."""
+    package = REPO / 'fst_ros'
+    tree = {f'fst_ros/{p.name}/' for p in package.iterdir() if (p / '__init__.py').is_file()}
+    tree |= {f'fst_ros/{p.name}' for p in package.glob('*.py') if p.name != '__init__.py'}
+    assert sorted(_layout_rows()) == sorted(tree)
+
+
+def test_every_module_the_docs_name_exists():
+    """`fst_ros.x.y` references in README, msg_docs and bags/README name real modules/objects."""
+    import importlib
+    docs = [REPO / 'README.md', REPO / 'bags' / 'README.md',
+            *sorted((REPO / 'msg_docs').glob('*.md'))]
+    names = {m for doc in docs for m in re.findall(r'`(fst_ros(?:\.\w+)+)`', doc.read_text())}
+    missing = []
+    for name in sorted(names):
+        parts = name.split('.')
+        for k in range(len(parts), 0, -1):
+            try:
+                obj = importlib.import_module('.'.join(parts[:k]))
+            except ImportError:
+                continue
+            try:
+                for attr in parts[k:]:
+                    obj = getattr(obj, attr)
+            except AttributeError:
+                missing.append(name)
+            break
+        else:
+            missing.append(name)
+    assert names and not missing, missing
