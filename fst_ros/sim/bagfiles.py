@@ -42,9 +42,9 @@ __all__ = ['GENERATOR', 'ROS_DISTRO', 'SLAB_LENGTH_M', 'TOPIC_TYPES', 'encode_sa
            'faults_yaml', 'layout_yaml', 'make_bags', 'summary_line', 'write_run']
 
 #: the generator named in every bundled bag (metadata custom_data, also stored in the .mcap)
-#: and in the layout and fault files: the module that wrote them first.  Changing it changes
-#: every bundled file, so the bags must then be regenerated and committed with it.
-GENERATOR = 'fst_ros.ros.trainrun'
+#: and in the layout and fault files.  Changing it changes every bundled file, so the bags
+#: must then be regenerated (``fst-make-bags --out bags``) and committed with it.
+GENERATOR = 'fst-make-bags (fst_ros.sim)'
 #: slab length of the bundled layouts, m (documented in the layout files)
 SLAB_LENGTH_M = 6.0
 ROS_DISTRO = 'jazzy'
