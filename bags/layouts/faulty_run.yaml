@@ -1,4 +1,4 @@
-# Track layout of the bag faulty_run (written by fst_ros.ros.trainrun).
+# Track layout of the bag faulty_run (written by fst-make-bags (fst_ros.sim)).
 # Floating-slab sections, chainage in m; slab length 6 m; joint_m = chainage of one slab joint.
 sections:
 - name: fst_faulty

@@ -1,4 +1,4 @@
-# Faults injected into the bag faulty_run (fst_ros.ros.trainrun).
+# Faults injected into the bag faulty_run (fst-make-bags (fst_ros.sim)).
 # t_s: seconds after start_ns of the sample hit (gap: its start); value: nan -,
 # absurd_speed m/s, position_jump m (kept to the end), gap length s,
 # out_of_order delivery delay s; note: the wrong frame_id.

@@ -12,20 +12,20 @@ rosbag2_bagfile_information:
         type: nav_msgs/msg/Odometry
         serialization_format: cdr
         offered_qos_profiles:
-          - history: keep_last
-            depth: 10
+          - history: unknown
+            depth: 0
             reliability: reliable
             durability: volatile
             deadline:
-              sec: 0
-              nsec: 0
+              sec: 9223372036
+              nsec: 854775807
             lifespan:
-              sec: 0
-              nsec: 0
+              sec: 9223372036
+              nsec: 854775807
             liveliness: automatic
             liveliness_lease_duration:
-              sec: 0
-              nsec: 0
+              sec: 9223372036
+              nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
       message_count: 1360
@@ -41,7 +41,7 @@ rosbag2_bagfile_information:
         nanoseconds: 136201844222
       message_count: 1360
   custom_data:
-    generator: fst_ros.ros.trainrun
+    generator: "fst-make-bags (fst_ros.sim)"
     run: underground_run_odom
     seed: "2"
     layout: layouts/underground_run.yaml

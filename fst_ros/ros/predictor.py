@@ -26,13 +26,19 @@ from rclpy.node import Node
 
 from fst_ros.paramset import ParameterError
 from fst_ros.msgs import payloads as m
-from fst_ros.msgs.topics import TOPICS
+from fst_ros.msgs import topics
+from fst_ros.msgs.topics import TOPICS, as_offered
 from fst_ros.bag import BagError
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
 from fst_ros.predict.parameters import (NODE_NAME, load_table, node_parameters, physical,
                                     physical_parameters, validate_parameters)
 
+#: how often (wall time, s) the recording checks for messages that have waited long enough
+BAG_CHECK_PERIOD_S = 0.25
+#: inputs and predictions reach the disk within ~1 s (the writer's default wait); /diagnostics
+#: may wait 10 s, so an idle node (only /diagnostics, at 1 Hz) writes one chunk per 10 s
+DIAGNOSTICS_FLUSH_PERIOD_S = 10.0
 RCLError = _rclpy.RCLError        #: rcl's errors (malformed --ros-args, invalid names)
 
 def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
@@ -78,7 +84,7 @@ class PredictorNode(Node):
         self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.bag is not None:                # wall time: a paused /clock flushes too
-            self.create_timer(1.0, self.bag.flush, clock=steady)
+            self.create_timer(BAG_CHECK_PERIOD_S, self.bag.flush_due, clock=steady)
         self.sim_time = self.get_parameter('use_sim_time').value
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._jump_handle = self.get_clock().create_jump_callback(
@@ -132,7 +138,8 @@ class PredictorNode(Node):
 
         * outputs (``contact_force``, ``rail_displacement``, ``/diagnostics``): this node's
           own publishers, added at open (the graph lists a local publisher at once; should it
-          not, the QoS the node publishes with, :data:`fst_ros.ros.qos.OUTPUT_QOS`);
+          not, the graph's form of the QoS the node publishes with,
+          ``as_offered(OUTPUT_QOS)`` of :mod:`fst_ros.msgs.topics`);
         * inputs: every publisher of the topic's type the graph lists when the first message
           is recorded (:meth:`_add_input_topic`), so an input that never delivers a message
           is not in the bag.  If the graph does not list any publisher yet at that first
@@ -149,7 +156,9 @@ class PredictorNode(Node):
         for key in ('force', 'displacement', 'diagnostics'):
             profiles, type_hash = self._offered(TOPICS[key], own=True)
             self.bag.add_topic(self.resolve_topic_name(TOPICS[key].name), TOPICS[key].type,
-                               profiles or OUTPUT_QOS, type_hash)
+                               profiles or as_offered(topics.OUTPUT_QOS), type_hash,
+                               flush_period_s=(DIAGNOSTICS_FLUSH_PERIOD_S
+                                               if key == 'diagnostics' else None))
         self.get_logger().info(f'recording to {self.p["record_bag"]}')
 
     def _offered(self, topic, own=False):

@@ -138,8 +138,10 @@ def test_counts_types_and_qos_agree(name, generated):
     assert all(n > 500 for n in read.values())
     for entry in meta['topics_with_message_count']:
         (qos,) = entry['topic_metadata']['offered_qos_profiles']
-        assert (qos['history'], qos['depth'], qos['reliability']) == ('keep_last', 10,
+        # as rosbag2 records a default reliable publisher (the graph's view, no history)
+        assert (qos['history'], qos['depth'], qos['reliability']) == ('unknown', 0,
                                                                       'reliable')
+        assert qos['deadline'] == {'sec': 9223372036, 'nsec': 854775807}
         assert entry['topic_metadata']['type'] == TYPES[entry['topic_metadata']['name']]
 
 
