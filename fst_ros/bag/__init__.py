@@ -10,12 +10,15 @@ only those before it:
 - :mod:`~fst_ros.bag.msgdefs`: schema text and RIHS01 type hashes of installed types;
 - :mod:`~fst_ros.bag.metadata`: the BagMetadata map and metadata.yaml;
 - :mod:`~fst_ros.bag.writer`: :class:`BagWriter` (through ``mcap.writer.Writer``; crash-safe);
+- :mod:`~fst_ros.bag.background`: :class:`BackgroundBagWriter`, the same in a child process
+  (batch writing on another core; :func:`bag_writer` chooses);
 - :mod:`~fst_ros.bag.mcapfile`, :mod:`~fst_ros.bag.reader`: :class:`BagReader` (through the
   ``mcap`` readers; also killed files);
 - :mod:`~fst_ros.bag.recovery`: :func:`recover` (``fst-bag recover``).
 
 Decoding messages needs rclpy and lives in :mod:`fst_ros.ros.messages`.
 """
+from fst_ros.bag.background import BackgroundBagWriter, bag_writer
 from fst_ros.bag.common import (DEFAULT_CHUNK_SIZE, METADATA_FILE, METADATA_VERSION,
                                 BagError)
 from fst_ros.bag.metadata import metadata_mismatches, metadata_yaml, read_metadata
@@ -27,9 +30,9 @@ from fst_ros.bag.writer import BagWriter
 from fst_ros.bag.yamlio import yaml_dump
 
 __all__ = [
-    'BagError', 'BagMessage', 'BagReader', 'BagWriter', 'DEFAULT_CHUNK_SIZE', 'METADATA_FILE',
-    'METADATA_VERSION', 'QOS_KEYS', 'RecoverReport', 'RecoveryInfo', 'TopicInfo',
+    'BackgroundBagWriter', 'BagError', 'BagMessage', 'BagReader', 'BagWriter',
+    'DEFAULT_CHUNK_SIZE', 'METADATA_FILE', 'METADATA_VERSION', 'QOS_KEYS', 'RecoverReport', 'RecoveryInfo', 'TopicInfo',
     'message_definition', 'metadata_mismatches', 'metadata_yaml', 'normalize_qos', 'orig_dir',
     'qos_profiles_yaml', 'read_metadata', 'recover', 'rihs01_hash', 'type_description_hash',
-    'yaml_dump',
+    'bag_writer', 'yaml_dump',
 ]

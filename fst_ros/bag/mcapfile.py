@@ -38,7 +38,7 @@ from mcap.stream_reader import StreamReader, get_chunk_data_stream
 
 from fst_ros.bag.common import MAGIC, METADATA_RECORD, PROFILE, BagError
 from fst_ros.bag.metadata import Span
-from fst_ros.bag.yamlio import yaml_problem
+from fst_ros.bag.yamlio import safe_load, yaml_problem
 
 __all__ = ['ChunkRef', 'McapFile', 'chunk_messages', 'load']
 
@@ -115,7 +115,7 @@ def _rosbag2_map(record, where, warnings):
     if text is None:
         return None
     try:
-        loaded = yaml.safe_load(text)
+        loaded = safe_load(text)
     except yaml.YAMLError as exc:
         warnings.append(f'{where}: rosbag2 metadata record is not valid YAML: '
                         f'{yaml_problem(exc)}')

@@ -19,7 +19,7 @@ import yaml
 from fst_ros.bag.common import (DEFAULT_ROS_DISTRO, INT64_MAX, MESSAGE_ENCODING, METADATA_FILE,
                                 METADATA_VERSION, STORAGE_IDENTIFIER, BagError)
 from fst_ros.bag.qos import normalize_qos
-from fst_ros.bag.yamlio import yaml_dump, yaml_problem
+from fst_ros.bag.yamlio import safe_load, yaml_dump, yaml_problem
 
 __all__ = ['Span', 'bag_metadata', 'default_distro', 'metadata_mismatches', 'metadata_yaml',
            'read_metadata', 'topic_metadata', 'write_text_atomic']
@@ -106,7 +106,7 @@ def read_metadata(bag_dir):
     """Return the ``rosbag2_bagfile_information`` map of ``<bag_dir>/metadata.yaml``."""
     path = Path(bag_dir) / METADATA_FILE
     try:
-        loaded = yaml.safe_load(path.read_text(encoding='utf-8'))
+        loaded = safe_load(path.read_text(encoding='utf-8'))
     except OSError as exc:
         raise BagError(f'{path}: cannot read: {exc.strerror}') from None
     except yaml.YAMLError as exc:

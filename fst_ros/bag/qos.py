@@ -15,7 +15,7 @@ import json
 import yaml
 
 from fst_ros.bag.common import BagError
-from fst_ros.bag.yamlio import yaml_dump, yaml_problem
+from fst_ros.bag.yamlio import safe_load, yaml_dump, yaml_problem
 from fst_ros.msgs.topics import DEFAULT_QOS
 
 __all__ = ['QOS_KEYS', 'normalize_qos', 'qos_profiles_yaml']
@@ -114,7 +114,7 @@ def normalize_qos(qos=None):
         return [_qos_from_dict(DEFAULT_QOS)]
     if isinstance(qos, str):
         try:
-            loaded = yaml.safe_load(qos) if qos.strip() else []
+            loaded = safe_load(qos) if qos.strip() else []
         except yaml.YAMLError as exc:
             problem = yaml_problem(exc)
             raise BagError(f'offered_qos_profiles is not valid YAML: {problem}') from None

@@ -26,9 +26,10 @@ every message may wait in the open chunk at most its topic's ``flush_period_s`` 
 what a wall-time timer calls: it writes nothing while nothing has waited long enough, so a node
 whose only traffic is ``/diagnostics`` at 1 Hz, added with ``flush_period_s=10``, writes one
 chunk per 10 s, while a topic with 1 s reaches disk within about 1 s.  ``metadata.yaml`` is
-written at open, on every new topic, after a chunk (at most once per writer flush period) and
-on :meth:`flush`, always describing only data already on disk; :meth:`close` finishes the MCAP
-(summary, statistics, footer) and writes the final ``metadata.yaml``.
+written at open, on every new topic (not by a batch writer, ``flush_period_s=None``), after a
+chunk (at most once per writer flush period) and on :meth:`flush`, always describing only data
+already on disk; :meth:`close` finishes the MCAP (summary, statistics, footer) and writes the
+final ``metadata.yaml``.
 
 What is ours and why: the library's Writer writes each piece of a chunk to its stream in
 several calls and closes chunks only by size, and knows nothing of rosbag2's metadata.yaml;
@@ -149,6 +150,8 @@ class BagWriter:
 
     ``metadata.yaml`` describes only data on disk: rewritten at open, on a new topic, after a
     chunk (at most once per writer flush period) and by :meth:`flush`, never when unchanged.
+    A batch writer (``flush_period_s=None``: the replay, the simulator, recovery) writes it
+    at open and at :meth:`close` only (as rosbag2 does at close), saving a YAML dump per topic.
     """
 
     def __init__(self, bag_dir, *, chunk_size=DEFAULT_CHUNK_SIZE, flush_period_s=1.0,
@@ -255,7 +258,8 @@ class BagWriter:
                                               self._flush_period if wait is None else wait)
             if self._pending:               # a large schema filled the chunk
                 self._chunk_on_disk()
-            self._write_metadata_yaml()
+            if self._flush_period is not None:      # live: the topic is on disk at once
+                self._write_metadata_yaml()
 
     def write(self, topic, data, log_time_ns, publish_time_ns=None):
         """Write one already-serialised CDR message (bytes); returns nothing.

@@ -18,10 +18,20 @@ import re
 
 import yaml
 
-__all__ = ['yaml_dump', 'yaml_problem']
+__all__ = ['safe_load', 'yaml_dump', 'yaml_problem']
 
 _PLAIN_RE = re.compile(r'[A-Za-z0-9_/]([A-Za-z0-9_/.\- ]*[A-Za-z0-9_/.\-])?')
 _NEVER_FOLD = 1 << 30
+
+
+#: libyaml's parser when PyYAML has it (the same documents, 10x faster than pure Python)
+_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
+def safe_load(text):
+    """The YAML document ``text`` as plain Python data (``yaml.safe_load``, with libyaml's
+    parser when available); raises ``yaml.YAMLError``."""
+    return yaml.load(text, Loader=_LOADER)
 
 
 @functools.lru_cache(maxsize=4096)

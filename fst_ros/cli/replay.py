@@ -67,6 +67,11 @@ def main(args=None):
         bar.close()
         print(f'fst-replay: {exc}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        bar.close()
+        print(f'fst-replay: interrupted; {opts.out} is a finished bag of what was replayed',
+              file=sys.stderr)
+        return 130
     elapsed = time.perf_counter() - t0
     bar.close()
     out = Path(opts.out)

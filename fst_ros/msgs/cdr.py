@@ -13,6 +13,7 @@ Equivalence with rclpy's (de)serialisation is tested for every layout.
 """
 from __future__ import annotations
 
+import functools
 import struct
 
 _LE = b'\x00\x01'
@@ -156,9 +157,19 @@ class _Writer:
         self.buf += struct.pack('<I', v)
 
     def string(self, text):
-        data = text.encode('utf-8') + b'\x00'
-        self.u32(len(data))
-        self.buf += data
+        buf = self.buf
+        pad = (4 - len(buf)) % 4             # align the length to 4 relative to the payload
+        if pad:
+            buf += b'\x00' * pad
+        buf += _string_bytes(text)
+
+
+@functools.lru_cache(maxsize=4096)
+def _string_bytes(text):
+    """A CDR string: uint32 length including the NUL, the UTF-8 bytes, the NUL (cached: the
+    diagnostics repeat their keys and names every period)."""
+    data = text.encode('utf-8') + b'\x00'
+    return struct.pack('<I', len(data)) + data
 
 
 def diagnostic_array(stamp_ns, frame_id, statuses):

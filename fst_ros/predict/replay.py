@@ -24,7 +24,7 @@ import numpy as np
 
 from fst_ros.msgs import payloads as m
 from fst_ros.msgs import topics as msg_topics
-from fst_ros.bag import BagError, BagReader, BagWriter, type_description_hash
+from fst_ros.bag import BagError, BagReader, bag_writer, type_description_hash
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.parameters import NODE_NAME, check_output_directory, load_table, physical
 
@@ -55,7 +55,7 @@ class ReplayResult:
     monitors: dict = field(default_factory=dict)    #: input monitor counters
     warnings: list = field(default_factory=list)
     weight: float = math.nan
-    seconds: float = math.nan                       #: wall time of the message loop
+    seconds: float = math.nan                       #: wall time of the loop and the bag's finish
     bag_seconds: float = math.nan                   #: recorded duration of the inputs
 
     def arrays(self):
@@ -93,7 +93,7 @@ def replay(bag, out, params, *, progress=None, log=print):
     frame = params['track_frame']
     period = int(params['diagnostics_period_s'] * 1e9)
     total = sum(topics[t].message_count for t in wanted)
-    writer = BagWriter(out, flush_period_s=None)
+    writer = bag_writer(out, flush_period_s=None)     # in a child process on >1 CPU
     try:
         hashes = reader.type_hashes()
         for name in wanted:                   # as recorded: offered QoS and type hash
@@ -128,10 +128,10 @@ def replay(bag, out, params, *, progress=None, log=print):
                 progress(done, total)
         if next_diag is not None:
             _diagnostics(writer, engine, next_diag, table)
-        result.seconds = time.perf_counter() - t_start
         result.bag_seconds = (last - first) / 1e9 if first is not None else 0.0
     finally:
         writer.close()
+    result.seconds = time.perf_counter() - t_start       # the loop and finishing the bag
     result.totals = dict(engine.totals)
     result.monitors = {mon.name: dict(mon.totals) for mon in (engine.speed_in,
                                                                engine.position_in)}

@@ -149,6 +149,45 @@ def test_replay_is_deterministic_to_the_byte(tmp_path, small_table_file):
     assert a.read_bytes() == b.read_bytes()
 
 
+def test_writer_in_a_child_process_gives_the_same_bytes(tmp_path, small_table_file,
+                                                        monkeypatch):
+    """On >1 CPU the output bag is written by a BackgroundBagWriter: same file as in-process."""
+    from fst_ros import bag
+    from fst_ros.predict import replay as replay_module
+    params = _params('underground_run', small_table_file)
+    replay(BAGS / 'underground_run', tmp_path / 'a' / 'out', params, log=lambda m: None)
+    monkeypatch.setattr(replay_module, 'bag_writer', lambda d, **kw: bag.BagWriter(d, **kw))
+    replay(BAGS / 'underground_run', tmp_path / 'b' / 'out', params, log=lambda m: None)
+    for name in ('out_0.mcap', 'metadata.yaml'):
+        assert (tmp_path / 'a' / 'out' / name).read_bytes() == \
+            (tmp_path / 'b' / 'out' / name).read_bytes()
+
+
+def test_ctrl_c_leaves_a_finished_bag_and_one_line(tmp_path, small_table_file, monkeypatch,
+                                                   capsys):
+    from fst_ros.predict import engine
+    real, calls = engine.PredictorEngine.feed, []
+
+    def feed(self, *args):
+        calls.append(1)
+        if len(calls) == 1500:
+            raise KeyboardInterrupt
+        return real(self, *args)
+
+    monkeypatch.setattr(engine.PredictorEngine, 'feed', feed)
+    out = tmp_path / 'out'
+    assert main([str(BAGS / 'underground_run'), '--out', str(out), '--table',
+                 str(small_table_file), '--layout', str(BAGS / 'layouts/underground_run.yaml'),
+                 '--no-progress']) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'interrupted' in err[0]
+    reader = BagReader(out)
+    assert reader.recovered.complete and not reader.warnings
+    counts = {t.name: t.message_count for t in reader.topics()}
+    assert counts['/speed'] + counts['/position'] == 1500     # every input fed before Ctrl-C
+    assert 0 < counts['/contact_force'] < 1500
+
+
 def test_truncated_bag_replays_what_it_holds(tmp_path, small_table_file):
     """A bag that ends mid-write (killed recorder): the complete chunks are replayed."""
     from fst_ros.bag import BagWriter
