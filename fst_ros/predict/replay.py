@@ -17,6 +17,7 @@ play --clock``, R times faster than recorded, to drive a live node running with
 from __future__ import annotations
 
 import math
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -37,6 +38,7 @@ OUTPUTS = {t.absolute: t.type for t in msg_topics.output_topics().values()}
 FORCE_TOPIC = msg_topics.TOPICS['force'].absolute
 DISPLACEMENT_TOPIC = msg_topics.TOPICS['displacement'].absolute
 DIAGNOSTICS_TOPIC = msg_topics.TOPICS['diagnostics'].absolute
+_RIHS01 = re.compile(r'RIHS01_[0-9a-f]{64}')
 
 
 @dataclass
@@ -97,8 +99,13 @@ def replay(bag, out, params, *, progress=None, log=print):
     try:
         hashes = reader.type_hashes()
         for name in wanted:                   # as recorded: offered QoS and type hash
+            type_hash = hashes.get(name, '')
+            if type_hash and not _RIHS01.fullmatch(type_hash):
+                result.warnings.append(f'{name}: recorded type hash {type_hash[:80]!r} is not '
+                                       f'RIHS01_<64 hex>; not copied')
+                type_hash = ''
             writer.add_topic(name, wanted[name][1], topics[name].offered_qos_profiles,
-                             hashes.get(name, ''))
+                             type_hash)
         for name, typ in OUTPUTS.items():
             writer.add_topic(name, typ, msg_topics.as_offered(msg_topics.OUTPUT_QOS),
                              type_description_hash(typ))

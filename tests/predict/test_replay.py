@@ -188,6 +188,19 @@ def test_ctrl_c_leaves_a_finished_bag_and_one_line(tmp_path, small_table_file, m
     assert 0 < counts['/contact_force'] < 1500
 
 
+def test_a_foreign_bad_type_hash_is_reported_not_fatal(tmp_path, small_table_file,
+                                                      monkeypatch):
+    real = BagReader.type_hashes
+    monkeypatch.setattr(BagReader, 'type_hashes',
+                        lambda self: dict(real(self), **{'/speed': 'md5:1234'}))
+    result = replay(BAGS / 'underground_run', tmp_path / 'out',
+                    _params('underground_run', small_table_file), log=lambda m: None)
+    assert any("/speed: recorded type hash 'md5:1234'" in w for w in result.warnings)
+    monkeypatch.undo()
+    assert BagReader(tmp_path / 'out').type_hashes()['/speed'] == ''
+    assert result.force
+
+
 def test_truncated_bag_replays_what_it_holds(tmp_path, small_table_file):
     """A bag that ends mid-write (killed recorder): the complete chunks are replayed."""
     from fst_ros.bag import BagWriter
