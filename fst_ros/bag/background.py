@@ -46,6 +46,16 @@ def bag_writer(bag_dir, **kwargs):
     return BagWriter(bag_dir, **kwargs)
 
 
+def _widen(conn, size=1 << 20):
+    """Let the pipe hold ``size`` bytes (Linux F_SETPIPE_SZ; elsewhere, or if refused, the
+    default 64 KiB stays): a burst of large messages then does not stop the caller."""
+    try:
+        import fcntl
+        fcntl.fcntl(conn.fileno(), getattr(fcntl, 'F_SETPIPE_SZ', 1031), size)
+    except (ImportError, OSError):
+        pass
+
+
 def _child(bag_dir, kwargs, inbox, outbox, parent_end):
     """The child process: a BagWriter fed from ``inbox``; replies on ``outbox``."""
     parent_end.close()                    # so that the caller's death closes the pipe
@@ -116,6 +126,7 @@ class BackgroundBagWriter:
             'fork' in multiprocessing.get_all_start_methods() else 'forkserver'
         ctx = multiprocessing.get_context(method)
         inbox, self._send = ctx.Pipe(duplex=False)
+        _widen(self._send)               # the caller runs ahead of the child, not in step
         self._replies, outbox = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=_child, args=(str(path), kwargs, inbox, outbox,
                                                       self._send),
@@ -166,15 +177,19 @@ class BackgroundBagWriter:
         if self._closed:
             return
         self._closed = True
+        done = False
         try:
             self._flush_batch()
             self._post(_CLOSE)
             if not self._ready:
                 self._reply('ready')
             self._reply('closed')
+            done = True
         finally:
             self._send.close()
-            self._proc.join(timeout=60)
+            # the bag is finished once the child said so; its exit (unmapping a copy of a
+            # large caller) need not be waited for: the daemon is reaped later
+            self._proc.join(timeout=0 if done else 60)
             self._replies.close()
 
     def __enter__(self):
