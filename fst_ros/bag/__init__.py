@@ -31,7 +31,8 @@ from fst_ros.bag.yamlio import yaml_dump
 
 __all__ = [
     'BackgroundBagWriter', 'BagError', 'BagMessage', 'BagReader', 'BagWriter',
-    'DEFAULT_CHUNK_SIZE', 'METADATA_FILE', 'METADATA_VERSION', 'QOS_KEYS', 'RecoverReport', 'RecoveryInfo', 'TopicInfo',
+    'DEFAULT_CHUNK_SIZE', 'METADATA_FILE', 'METADATA_VERSION', 'QOS_KEYS', 'RecoverReport',
+    'RecoveryInfo', 'TopicInfo',
     'message_definition', 'metadata_mismatches', 'metadata_yaml', 'normalize_qos', 'orig_dir',
     'qos_profiles_yaml', 'read_metadata', 'recover', 'rihs01_hash', 'type_description_hash',
     'bag_writer', 'yaml_dump',

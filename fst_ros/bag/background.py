@@ -26,7 +26,7 @@ import pickle
 import struct
 import threading
 
-from fst_ros.bag.common import INT64_MAX, BagError
+from fst_ros.bag.common import INT64_MAX, BagError, check_message
 
 __all__ = ['BackgroundBagWriter', 'bag_writer']
 
@@ -162,7 +162,8 @@ class BackgroundBagWriter:
                 or type(log_time_ns) is not int or not 0 <= log_time_ns <= INT64_MAX
                 or (publish_time_ns is not None and (type(publish_time_ns) is not int
                                                      or not 0 <= publish_time_ns <= INT64_MAX))):
-            index, data = self._slow_checks(topic, data, log_time_ns, publish_time_ns)
+            index, data, log_time_ns, publish_time_ns = self._slow_checks(
+                topic, data, log_time_ns, publish_time_ns)
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
         self._parts.append(_HEAD.pack(index, log_time_ns, pub, len(data)))
         self._parts.append(data)
@@ -208,19 +209,10 @@ class BackgroundBagWriter:
             raise BagError(f'{self.path}: bag writer is closed')
 
     def _slow_checks(self, topic, data, log_time_ns, publish_time_ns):
-        """The BagWriter's checks with its messages; returns (topic index, bytes)."""
-        from fst_ros.bag.common import check_time
+        """The BagWriter's checks with its messages; returns (index, bytes, log, publish)."""
         self._check_open()
-        if topic not in self._topics:
-            raise BagError(f'{self.path}: topic {topic!r} was not added '
-                           f'(known: {", ".join(self._topics) or "none"})')
-        if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise BagError(f'topic {topic}: data must be serialised bytes, got '
-                           f'{type(data).__name__}')
-        check_time(log_time_ns, 'log_time_ns')
-        if publish_time_ns is not None:
-            check_time(publish_time_ns, 'publish_time_ns')
-        return self._topics[topic], bytes(data)
+        return check_message(self._topics, self.path, topic, data, log_time_ns,
+                             publish_time_ns)
 
     def _flush_batch(self):
         if self._parts:

@@ -35,3 +35,21 @@ def check_time(value, what):
     if not 0 <= ns <= INT64_MAX:
         raise BagError(f'{what} must be in [0, 2**63) ns, got {ns}')
     return ns
+
+
+def check_message(topics, where, topic, data, log_time_ns, publish_time_ns):
+    """Check one message to write: returns ``(topics[topic], bytes, log ns, publish ns or
+    None)``, or raises BagError naming the fault (``where``: the bag, for the message)."""
+    entry = topics.get(topic)
+    if entry is None:
+        raise BagError(f'{where}: topic {topic!r} was not added '
+                       f'(known: {", ".join(topics) or "none"})')
+    if type(data) is not bytes:
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise BagError(f'topic {topic}: data must be serialised bytes, got '
+                           f'{type(data).__name__}')
+        data = bytes(data)
+    log_time = check_time(log_time_ns, 'log_time_ns')
+    publish_time = (None if publish_time_ns is None
+                    else check_time(publish_time_ns, 'publish_time_ns'))
+    return entry, data, log_time, publish_time

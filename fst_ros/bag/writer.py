@@ -52,7 +52,7 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
 from fst_ros import __version__
 from fst_ros.bag.common import (DEFAULT_CHUNK_SIZE, INT64_MAX, MESSAGE_ENCODING, METADATA_FILE,
-                                METADATA_RECORD, PROFILE, SCHEMA_ENCODING, BagError, check_time)
+                                METADATA_RECORD, PROFILE, SCHEMA_ENCODING, BagError, check_message)
 from fst_ros.bag.metadata import (Span, bag_metadata, default_distro, metadata_yaml,
                                   topic_metadata, write_text_atomic)
 from fst_ros.bag.msgdefs import ROS_TYPE_RE, message_definition
@@ -359,19 +359,8 @@ class BagWriter:
     def _slow_checks(self, topic, data, log_time_ns, publish_time_ns):
         """Return (topic entry, bytes, log ns, publish ns) or raise BagError naming the fault."""
         self._check_open()
-        entry = self._topics.get(topic)
-        if entry is None:
-            raise BagError(f'{self.mcap_path}: topic {topic!r} was not added '
-                           f'(known: {", ".join(self._topics) or "none"})')
-        if type(data) is not bytes:
-            if not isinstance(data, (bytes, bytearray, memoryview)):
-                raise BagError(f'topic {topic}: data must be serialised bytes, got '
-                               f'{type(data).__name__}')
-            data = bytes(data)
-        log_time = check_time(log_time_ns, 'log_time_ns')
-        publish_time = (None if publish_time_ns is None
-                        else check_time(publish_time_ns, 'publish_time_ns'))
-        return entry, data, log_time, publish_time
+        return check_message(self._topics, self.mcap_path, topic, data, log_time_ns,
+                             publish_time_ns)
 
     def _schema(self, type_name, definition, encoding):
         """Return the schema id of ``type_name``, registering it on first use."""
