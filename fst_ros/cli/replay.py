@@ -53,6 +53,7 @@ def main(args=None):
         print(f'fst-replay: {exc}', file=sys.stderr)
         return 2
     from tqdm import tqdm
+    tqdm.monitor_interval = 0     # no monitor thread: the bag writer process is then forked
     bar = tqdm(desc='replay', unit='msg', disable=opts.no_progress)
 
     def progress(done, total):
