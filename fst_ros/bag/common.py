@@ -5,6 +5,7 @@ All times in this package are integer nanoseconds (since the epoch for wall-cloc
 from __future__ import annotations
 
 import operator
+import re
 
 MAGIC = b'\x89MCAP0\r\n'
 PROFILE = 'ros2'
@@ -24,6 +25,10 @@ DEFAULT_ROS_DISTRO = 'jazzy'
 
 class BagError(ValueError):
     """A bag cannot be written or read as asked (the message names the file or topic)."""
+
+
+#: a ROS 2 type hash as rosbag2 stores it (``topic_type_hash``, ``type_description_hash``)
+RIHS01_RE = re.compile(r'RIHS01_[0-9a-f]{64}')
 
 
 def check_time(value, what):

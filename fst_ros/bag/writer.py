@@ -43,7 +43,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import re
 import threading
 import time
 from pathlib import Path
@@ -52,7 +51,8 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
 from fst_ros import __version__
 from fst_ros.bag.common import (DEFAULT_CHUNK_SIZE, INT64_MAX, MESSAGE_ENCODING, METADATA_FILE,
-                                METADATA_RECORD, PROFILE, SCHEMA_ENCODING, BagError, check_message)
+                                METADATA_RECORD, PROFILE, RIHS01_RE, SCHEMA_ENCODING, BagError,
+                                check_message)
 from fst_ros.bag.metadata import (Span, bag_metadata, default_distro, metadata_yaml,
                                   topic_metadata, write_text_atomic)
 from fst_ros.bag.msgdefs import ROS_TYPE_RE, message_definition
@@ -63,7 +63,6 @@ __all__ = ['BagWriter', 'LIBRARY']
 
 #: Header.library: who wrote the file (rosbag2 itself writes 'libmcap 1.3.0')
 LIBRARY = f'fst_ros {__version__} via {LIBRARY_IDENTIFIER} (rosbag2 jazzy layout)'
-_HASH_RE = re.compile(r'RIHS01_[0-9a-f]{64}')
 _NEVER = math.inf
 
 
@@ -239,7 +238,8 @@ class BagWriter:
                 raise BagError(f'{self.mcap_path}: topic {name}: type must be pkg/msg/Type, '
                                f'got {type_name!r}')
             profiles = normalize_qos(qos)
-            if not isinstance(type_hash, str) or (type_hash and not _HASH_RE.fullmatch(type_hash)):
+            if not isinstance(type_hash, str) or (
+                    type_hash and not RIHS01_RE.fullmatch(type_hash)):
                 raise BagError(f'topic {name}: type_hash must be "RIHS01_<64 hex>" or "", '
                                f'got {type_hash!r}')
             wait = _check_period(flush_period_s, f'topic {name}: flush_period_s')

@@ -17,7 +17,6 @@ play --clock``, R times faster than recorded, to drive a live node running with
 from __future__ import annotations
 
 import math
-import re
 import time
 from dataclasses import dataclass, field
 
@@ -26,6 +25,7 @@ import numpy as np
 from fst_ros.msgs import payloads as m
 from fst_ros.msgs import topics as msg_topics
 from fst_ros.bag import BagError, BagReader, bag_writer, type_description_hash
+from fst_ros.bag.common import RIHS01_RE
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.parameters import NODE_NAME, check_output_directory, load_table, physical
 
@@ -38,7 +38,6 @@ OUTPUTS = {t.absolute: t.type for t in msg_topics.output_topics().values()}
 FORCE_TOPIC = msg_topics.TOPICS['force'].absolute
 DISPLACEMENT_TOPIC = msg_topics.TOPICS['displacement'].absolute
 DIAGNOSTICS_TOPIC = msg_topics.TOPICS['diagnostics'].absolute
-_RIHS01 = re.compile(r'RIHS01_[0-9a-f]{64}')
 
 
 @dataclass
@@ -100,7 +99,7 @@ def replay(bag, out, params, *, progress=None, log=print):
         hashes = reader.type_hashes()
         for name in wanted:                   # as recorded: offered QoS and type hash
             type_hash = hashes.get(name, '')
-            if type_hash and not _RIHS01.fullmatch(type_hash):
+            if type_hash and not RIHS01_RE.fullmatch(type_hash):
                 result.warnings.append(f'{name}: recorded type hash {type_hash[:80]!r} is not '
                                        f'RIHS01_<64 hex>; not copied')
                 type_hash = ''
