@@ -89,16 +89,22 @@ def _child(bag_dir, kwargs, inbox, outbox, parent_end):
             elif tag == _CLOSE:
                 break
         writer.close()
-        outbox.send(('closed', writer.message_count))
+        _tell(outbox, ('closed', writer.message_count))
     except BaseException as exc:          # reported to the caller, who raises it
-        try:
-            outbox.send(('error', str(exc) or type(exc).__name__))
-        finally:
-            if writer is not None:
-                try:
-                    writer.close()
-                except BaseException:
-                    pass
+        _tell(outbox, ('error', str(exc) or type(exc).__name__))
+        if writer is not None:
+            try:
+                writer.close()
+            except BaseException:
+                pass
+
+
+def _tell(outbox, reply):
+    """Send a reply to the caller; a caller that has died no longer listens."""
+    try:
+        outbox.send(reply)
+    except OSError:                       # BrokenPipeError: the caller is gone
+        pass
 
 
 class BackgroundBagWriter:

@@ -73,8 +73,10 @@ def test_a_dead_caller_leaves_a_finished_bag(tmp_path):
             w.write('/speed', b'x' * 10, {BASE} + i)
         os.kill(os.getpid(), signal.SIGKILL)
     ''')
-    proc = subprocess.run([sys.executable, '-c', code], timeout=60)
-    assert proc.returncode == -9
+    # stderr is read until the orphaned child has exited too: it must stay quiet
+    proc = subprocess.run([sys.executable, '-c', code], timeout=60, capture_output=True,
+                          text=True)
+    assert proc.returncode == -9 and 'Traceback' not in proc.stderr, proc.stderr
     for _ in range(100):                  # the orphaned child finishes on its own
         reader = BagReader(tmp_path / 'bag')
         if reader.recovered.complete:
