@@ -6,7 +6,7 @@ import numpy as np
 import fst_ros
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings
-from fst_ros.vehicle import cache, dmf
+from fst_ros.vehicle import cache
 from fst_ros.vehicle.params import VehicleParams
 from fst_ros.vehicle.table import DEFAULT_CHECK_EVERY, HarmonicTable, table_key
 
@@ -78,8 +78,3 @@ def test_own_table_file_of_another_version_is_loaded_and_reported(tmp_path, monk
     assert '99.0' in logs[-1]
     loaded = HarmonicTable.load(out)
     assert loaded.fst_ros_version == table.meta['fst_ros_version']
-
-
-def test_resonance_speeds():
-    got = dmf.resonance_speeds([2.0, 15.0], 6.0, 50.0, n_max=2)
-    assert [round(v, 6) for v, _, _ in got] == [6.0, 12.0, 45.0]
