@@ -1,0 +1,64 @@
+"""Cross-receptances of several moving wheelsets (fst_ros.track.cross)."""
+import numpy as np
+import pytest
+
+from fst_ros.track import periodic_fourier as pf
+from fst_ros.track.cross import assemble, cross_receptance, offset_differences
+
+CAR = [0.0, -2.4, -12.6, -15.0]
+TIGHT = pf.QuadratureSettings(rtol=1e-9, max_nodes=2_000_000)
+
+
+def test_offset_differences_index_every_pair():
+    d, idx = offset_differences(CAR)
+    a = np.array(CAR)
+    assert d.size == 9 and np.allclose(d[idx], a[:, None] - a[None, :], atol=1e-12)
+    assert np.allclose(d, -d[::-1])
+
+
+def test_one_wheelset_is_the_single_wheel_receptance(track):
+    """The same nodes and the same sums: equal to round-off (measured 2.2e-16)."""
+    v = 80 / 3.6
+    one = cross_receptance(track, v, 8, [0.0])
+    ref = pf.harmonic_receptance(track, v, 8)
+    assert one.value.shape == (1, 1, 17, 17)
+    assert np.abs(one.value[0, 0] - ref.value[0]).max() <= 1e-14 * np.abs(ref.value).max()
+    assert one.n_nodes == ref.n_nodes
+
+
+@pytest.mark.parametrize('d', [2.4, -2.4, -10.2])
+def test_offsets_agree_with_separate_tight_solves(track, d):
+    """One pass for all offsets (closed-form particular part, numerical free waves) against
+    harmonic_receptance at the offset with rtol 1e-9: measured 4.1e-11 (-2.4 m), 4.3e-12
+    (2.4 m), 9.0e-12 (-10.2 m) of max |H|, at the default rtol 1e-6."""
+    v = 80 / 3.6
+    S = 11
+    c = cross_receptance(track, v, S, CAR)
+    i = int(np.argmin(np.abs(c.differences - d)))
+    ref = pf.harmonic_receptance(track, v, S, outputs=[('rail', d)], settings=TIGHT).value[0]
+    scale = np.abs(c.H_d).max()
+    assert np.abs(c.H_d[i] - ref).max() <= 1.3e-10 * scale
+    assert c.converged and c.rel_error <= 1e-6
+
+
+def test_static_cross_receptances_are_reciprocal(track):
+    """At v = 0 the rail under wheelset j per load at k equals that under k per load at j
+    (Maxwell-Betti), in every harmonic; the pass never uses it."""
+    c = cross_receptance(track, 0.0, 6, CAR)
+    H = c.value
+    assert np.abs(H - H.transpose(1, 0, 2, 3)).max() <= 1e-9 * np.abs(H).max()
+    # and a static field is Toeplitz in the harmonics: H[p, n] depends on p - n only
+    assert np.abs(H[0, 1, 1:, 1:] - H[0, 1, :-1, :-1]).max() <= 1e-9 * np.abs(H).max()
+
+
+def test_assemble_puts_each_wheel_on_its_own_slab_phase():
+    """A whole-slab offset adds no phase: wheelsets L apart see the same H^(d) blocks."""
+    rng = np.random.default_rng(1)
+    Hd = rng.normal(size=(3, 5, 5)) + 1j * rng.normal(size=(3, 5, 5))
+    d, idx = offset_differences([0.0, -6.0])
+    out = assemble(Hd, idx, [0.0, -6.0], 6.0)
+    assert np.allclose(out[1, 0], Hd[idx[1, 0]]) and np.allclose(out[0, 1], Hd[idx[0, 1]])
+    half = assemble(Hd, idx, [0.0, -3.0], 6.0)
+    p = np.arange(-2, 3)
+    sign = (-1.0) ** p
+    assert np.allclose(half[1, 1], sign[:, None] * Hd[idx[1, 1]] * sign[None, :])
