@@ -55,10 +55,11 @@ def point_receptance(track, r, *, omega0=0.0, speed=0.0, component='rail'):
     r = np.asarray(r, dtype=float)
     lower = kk.imag < 0.0
     rr = r[..., None]
-    g_ahead = -1j * np.sum(np.where(lower, res * np.exp(-1j * kk * np.maximum(rr, 0.0)), 0.0),
-                           axis=-1)
-    g_behind = 1j * np.sum(np.where(~lower, res * np.exp(-1j * kk * np.minimum(rr, 0.0)), 0.0),
-                           axis=-1)
+    # exponents of the roots not used on a side are masked before exp (no overflow)
+    e_ahead = np.exp(np.where(lower, -1j * kk * np.maximum(rr, 0.0), 0.0))
+    e_behind = np.exp(np.where(~lower, -1j * kk * np.minimum(rr, 0.0), 0.0))
+    g_ahead = -1j * np.sum(np.where(lower, res * e_ahead, 0.0), axis=-1)
+    g_behind = 1j * np.sum(np.where(~lower, res * e_behind, 0.0), axis=-1)
     return np.where(r >= 0.0, g_ahead, g_behind)
 
 

@@ -96,6 +96,15 @@ class TrainParams(ParamSet):
         """Static load of one wheelset, (body/4 + bogie/2 + wheelset) g in N."""
         return (self.body_mass / 4.0 + self.bogie_mass / 2.0 + self.wheelset_mass) * self.g
 
+    def equivalent_half_vehicle(self):
+        """The isolated-wheelset estimate: a half vehicle with the wheelset as unsprung mass,
+        the rest of its static load as sprung mass on the primary suspension (M1 =
+        load / g - wheelset mass, ku = primary stiffness, cu = primary damping)."""
+        M1 = self.wheelset_load / self.g - self.wheelset_mass
+        zeta = self.primary_damping / (2.0 * math.sqrt(self.primary_stiffness * M1))
+        return VehicleParams(M1=M1, M2=self.wheelset_mass, ku=self.primary_stiffness,
+                             zeta=zeta, kH=self.kH, g=self.g)
+
 
 
 def load_track_vehicle(track_file=None, vehicle_file=None):

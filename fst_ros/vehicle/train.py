@@ -97,7 +97,8 @@ class VehicleModel:
                 contacts += cc
             asm = Assembly(bodies, links, contacts, params.g)
             x = np.array([asm._body[c].x for c in contacts])
-            return cls(params, asm, x - x[0], params.kH, car_centre_offset=-lead - x[0])
+            return cls(params, asm, np.round(x - x[0], 12), params.kH,
+                       car_centre_offset=round(-lead - x[0], 12))
         raise TypeError(f'expected TrainParams or VehicleParams, got {type(params).__name__}')
 
     # -- identity -------------------------------------------------------------------------

@@ -1,0 +1,127 @@
+"""The train on the track: multibody vehicle, harmonic balance of every wheelset (issue 12)."""
+import math
+
+import numpy as np
+import pytest
+
+from fst_ros.timedomain import mesh as fe_mesh
+from fst_ros.timedomain.simulate import static_deflection
+from fst_ros.track import periodic_fourier as pf
+from fst_ros.track.cross import cross_receptance
+from fst_ros.vehicle.coupling import solve_periodic, vehicle_dynamic_stiffness
+from fst_ros.vehicle.multibody import Assembly, Body, Link
+from fst_ros.vehicle.params import TrainParams
+from fst_ros.vehicle.train import VehicleModel
+from fst_ros.vehicle.train_coupling import solve_train, steady_response
+
+
+@pytest.fixture(scope='module')
+def car():
+    return TrainParams.reference()
+
+
+def test_car_geometry_static_loads_and_frequencies(car):
+    """Offsets from the issue's geometry; the static wheelset load (32000/4 + 3000/2 +
+    1500) g = 107910 N; bogie pitch on held wheelsets sqrt(2 kp a^2 / Ib) exactly."""
+    m = VehicleModel.from_params(car)
+    assert m.offsets.tolist() == [0.0, -2.4, -12.6, -15.0]
+    assert m.car_centre_offset == -7.5
+    assert np.allclose(m.static_loads, 107910.0, rtol=1e-13)
+    f = m.fixed_wheelset_frequencies()
+    pitch = math.sqrt(2 * car.primary_stiffness * car.axle_half_distance ** 2 /
+                      car.bogie_pitch_inertia) / (2 * math.pi)
+    assert f.size == 6 and np.isclose(f[-1], pitch, rtol=1e-12) and np.isclose(f[-2], pitch)
+    # a statically determinate car: no contact stiffness at zero frequency
+    assert np.abs(m.contact_stiffness([0.0])).max() <= 1e-6
+    three = VehicleModel.from_params(car.replace(n_cars=3))
+    assert np.allclose(three.offsets[4:8], m.offsets - 18.0)
+    assert three.reversed_order().tolist() == list(range(11, -1, -1))
+
+
+def test_half_vehicle_assembly_is_the_closed_form(vehicle):
+    m = VehicleModel.from_params(vehicle)
+    w = np.linspace(0.0, 400.0, 41)
+    V = vehicle_dynamic_stiffness(vehicle, w)
+    assert np.abs(m.contact_stiffness(w)[:, 0, 0] - V).max() <= 1e-13 * np.abs(V).max()
+    assert m.static_loads.tolist() == [vehicle.weight]
+
+
+@pytest.mark.parametrize('bad', [dict(n_cars=1.5), dict(axle_half_distance=7.0),
+                                 dict(n_cars=2, car_length=10.0)])
+def test_train_parameters_are_validated(car, bad):
+    with pytest.raises(ValueError):
+        car.replace(**bad)
+
+
+def test_one_wheelset_train_is_the_half_vehicle(track, vehicle):
+    """Same H, same equations: equal to round-off (measured 1.6e-18 W)."""
+    v = 80 / 3.6
+    H = pf.harmonic_receptance(track, v, 11).value[0]
+    a = solve_periodic(vehicle, H, v, track.L)
+    b = solve_train(vehicle, cross_receptance(track, v, 11, [0.0]).value, v, track.L)
+    assert np.abs(a.force - b.force[0]).max() <= 1e-14 * vehicle.weight
+    assert np.abs(a.rail - b.rail[0]).max() <= 1e-14 * np.abs(a.rail).max()
+    assert np.allclose(b.dmf()[0], a.dmf(), rtol=0, atol=1e-14)
+
+
+def test_every_mean_force_is_the_static_load(track, car):
+    sol = steady_response(track, car, 60 / 3.6, S=12)
+    assert np.abs(sol.force[:, sol.S] - 107910.0).max() <= 1e-9
+    assert np.abs(sol.force[:, sol.S].imag).max() <= 1e-9
+    assert sol.residual <= 1e-12
+
+
+def _two_half_vehicles(vehicle, gap):
+    bodies = [Body('s1', vehicle.M1), Body('w1', vehicle.M2),
+              Body('s2', vehicle.M1, -gap), Body('w2', vehicle.M2, -gap)]
+    links = [Link('s1', 'w1', 0.0, vehicle.ku, vehicle.cu),
+             Link('s2', 'w2', -gap, vehicle.ku, vehicle.cu)]
+    asm = Assembly(bodies, links, ['w1', 'w2'], vehicle.g)
+    return VehicleModel(vehicle, asm, [0.0, -gap], vehicle.kH)
+
+
+@pytest.mark.slow
+def test_wheelsets_1km_apart_do_not_interact(track, vehicle):
+    """Each of two half vehicles 1 km apart (one of them 1000 m = 166 2/3 slabs behind,
+    so on another slab phase) reproduces the isolated result within 1e-6 W."""
+    v = 80 / 3.6
+    S = 11
+    two = solve_train(_two_half_vehicles(vehicle, 1000.0),
+                      cross_receptance(track, v, S, [0.0, -1000.0]).value, v, track.L)
+    iso = solve_periodic(vehicle, pf.harmonic_receptance(track, v, S).value[0], v, track.L)
+    s = iso.phase_grid()
+    W = vehicle.weight
+    assert np.abs(two.contact_force(s)[0] - iso.contact_force(s)).max() <= 1e-6 * W
+    assert np.abs(two.contact_force(s)[1] -
+                  iso.contact_force(np.mod(s - 1000.0, track.L))).max() <= 1e-6 * W
+
+
+def test_standstill_is_the_superposition_of_static_influence_lines(track, car):
+    """v = 0: every force is the static load and the rail under wheelset j is sum_k W_k
+    g(x_j, x_k), with g the static influence line of the independent FE track (L/96
+    Hermite elements); measured agreement 2.5e-6 of the peak (the FE discretisation)."""
+    sol = steady_response(track, car, 0.0, S=12)
+    assert np.abs(sol.contact_force(np.linspace(0, 6, 13)) - 107910.0).max() <= 1e-8
+    mesh = fe_mesh.build_mesh(track, -60.0, 60.0, 96)
+    a = sol.offsets
+    worst = 0.0
+    for s in (0.0, 1.1, 3.0, 4.7):
+        x = s + a
+        q = sum(static_deflection(mesh, xk, 107910.0) for xk in x)
+        fe = np.array([fe_mesh.rail_under_load(mesh, q, xj, 107910.0) for xj in x])
+        fd = sol.rail_displacement(s)
+        worst = max(worst, np.abs(fe - fd).max() / np.abs(fd).max())
+    print(f'standstill: FE static vs frequency domain {worst:.2e} of the peak')
+    assert worst <= 7e-6
+
+
+def test_car_dmf_close_to_but_not_its_isolated_wheelset(track, car):
+    """The wheelsets interact: at 80 km/h the car's per-wheelset DMFs differ from the
+    isolated-wheelset estimate (equivalent half vehicle) by more than the truncation error,
+    and the leading and trailing wheelsets of a bogie differ from each other."""
+    v = 80 / 3.6
+    sol = steady_response(track, car, v, S=14)
+    iso = steady_response(track, car.equivalent_half_vehicle(), v, S=14)
+    d = sol.dmf()
+    assert np.abs(d - iso.dmf()[0]).max() > 1e-4
+    assert abs(d[0, 1] - d[1, 1]) > 1e-4
