@@ -20,6 +20,7 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from fst_ros.track.cross import offset_receptances
 from fst_ros.track.periodic_fourier import QuadratureSettings, harmonic_receptance
 
 
@@ -32,8 +33,11 @@ def default_workers():
 
 
 def _one(job):
-    track, speed, S, outputs, settings = job
-    res = harmonic_receptance(track, speed, S, outputs=outputs, settings=settings)
+    track, speed, S, outputs, settings, differences = job
+    if differences is not None:
+        res = offset_receptances(track, speed, S, differences, settings=settings)
+    else:
+        res = harmonic_receptance(track, speed, S, outputs=outputs, settings=settings)
     return res.value, res.rel_error, res.n_nodes, res.converged
 
 
@@ -41,7 +45,8 @@ def _one(job):
 START_METHOD = 'forkserver'
 #: imported once by the forkserver so that each worker starts without imports
 FORKSERVER_PRELOAD = ('numpy', 'threadpoolctl', 'fst_ros.track.params',
-                      'fst_ros.track.periodic_fourier', 'fst_ros.track.sweep')
+                      'fst_ros.track.periodic_fourier', 'fst_ros.track.cross',
+                      'fst_ros.track.sweep')
 
 
 def _context(method):
@@ -58,7 +63,8 @@ def _single_blas_thread():
 
 
 def receptance_sweep(track, speeds, S, *, outputs=(('rail', 0.0),), settings=None,
-                     workers=None, progress=None, start_method=START_METHOD):
+                     workers=None, progress=None, start_method=START_METHOD,
+                     differences=None):
     """H(v) for every speed (m/s): returns (H, rel_errors, n_nodes, converged) arrays.
 
     ``H`` has shape (n_speeds, n_outputs, 2S+1, 2S+1) in m/N (see harmonic_receptance).
@@ -66,11 +72,16 @@ def receptance_sweep(track, speeds, S, *, outputs=(('rail', 0.0),), settings=Non
     ``progress`` is called with the number of finished speeds. ``start_method`` of the worker
     processes: 'forkserver' (default, safe in a multi-threaded process such as a ROS node) or
     'spawn'; 'fork' is accepted for benchmarks of single-threaded scripts only.
+    ``differences`` (m, offsets of the rail point ahead of the load) replaces ``outputs`` by
+    the rail at those offsets, all in one quadrature pass per speed
+    (:func:`fst_ros.track.cross.offset_receptances`); H then has shape
+    (n_speeds, len(differences), 2S+1, 2S+1).
     """
     speeds = np.asarray(speeds, dtype=float)
     settings = settings or QuadratureSettings()
     workers = default_workers() if workers is None else max(1, int(workers))
-    jobs = [(track, float(v), int(S), tuple(outputs), settings) for v in speeds]
+    diffs = None if differences is None else tuple(float(d) for d in differences)
+    jobs = [(track, float(v), int(S), tuple(outputs), settings, diffs) for v in speeds]
     results = []
     if workers == 1 or len(jobs) == 1:
         with threadpool_limits(limits=1):

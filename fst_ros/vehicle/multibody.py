@@ -191,3 +191,62 @@ class Assembly:
         lam, vec = np.linalg.eig(np.linalg.solve(Mii, Kii))
         order = np.argsort(lam.real)
         return np.sqrt(np.maximum(lam.real[order], 0.0)) / (2.0 * math.pi), vec[:, order].real
+
+
+class ModalContactStiffness:
+    """Fast evaluation of :meth:`Assembly.contact_stiffness` for many frequencies.
+
+    The internal dynamic stiffness is inverted once, by the eigenvalues lambda_r of its
+    first-order (state-space) form: ``D_ii(s)^-1 = sum_r z_r y_r / (s - lambda_r)``, s = i w, so
+    ``V(w) = -D_cc(s) + sum_r g_r(s) (T0_r + s T1_r + s^2 T2_r)`` with g_r = 1 / (s - lambda_r)
+    and rank-one n_c x n_c matrices T precomputed from the coupling blocks. One call costs a
+    few small matrix products instead of a batched linear solve (the online solver evaluates
+    V at every harmonic of every new speed). :meth:`max_deviation` compares it with the direct
+    condensation.
+    """
+
+    def __init__(self, assembly):
+        self.assembly = asm = assembly
+        c, i = asm.contact_dofs, asm.internal_dofs
+        self.Kcc, self.Ccc, self.Mcc = (X[np.ix_(c, c)] for X in (asm.K, asm.C, asm.M))
+        n = i.size
+        self.n_modes = 2 * n
+        if n == 0:
+            self.T = np.zeros((3, 0, c.size, c.size), dtype=complex)
+            self.lam = np.zeros(0, dtype=complex)
+            return
+        M, C, K = (X[np.ix_(i, i)] for X in (asm.M, asm.C, asm.K))
+        Minv = np.linalg.inv(M)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
+        lam, Z = np.linalg.eig(A)
+        Zi = np.linalg.inv(Z)
+        left = Z[:n, :]                                   # (n, 2n)
+        right = Zi[:, n:] @ Minv                          # (2n, n)
+        Kci, Cci, Mci = (X[np.ix_(c, i)] for X in (asm.K, asm.C, asm.M))
+        Kic, Cic, Mic = (X[np.ix_(i, c)] for X in (asm.K, asm.C, asm.M))
+        P = [X @ left for X in (Kci, Cci, Mci)]           # (n_c, 2n) each, powers s^0..2
+        Q = [right @ X for X in (Kic, Cic, Mic)]          # (2n, n_c)
+        T = np.zeros((5, 2 * n, c.size, c.size), dtype=complex)   # by power of s
+        for a in range(3):
+            for b in range(3):
+                T[a + b] += np.einsum('jr,rk->rjk', P[a], Q[b])
+        self.lam = lam
+        self.T = np.ascontiguousarray(T.reshape(5 * 2 * n, -1))          # (5 r, n_c^2)
+
+    def __call__(self, omega):
+        """V(w) (N/m), shape (len(omega), n_c, n_c), as Assembly.contact_stiffness."""
+        s = 1j * np.atleast_1d(np.asarray(omega, dtype=float))
+        s2 = s * s
+        out = -(self.Kcc + s[:, None, None] * self.Ccc + s2[:, None, None] * self.Mcc)
+        if self.lam.size:
+            g = 1.0 / (s[:, None] - self.lam[None, :])                    # (w, r)
+            powers = np.stack([np.ones_like(s), s, s2, s2 * s, s2 * s2], axis=1)   # (w, 5)
+            E = (powers[:, :, None] * g[:, None, :]).reshape(s.size, -1)  # (w, 5 r)
+            out += (E @ self.T).reshape(out.shape)
+        return out
+
+    def max_deviation(self, omega):
+        """max |V_modal - V_direct| / max |V_direct| at the frequencies omega (rad/s)."""
+        direct = self.assembly.contact_stiffness(omega)
+        scale = np.abs(direct).max() or 1.0
+        return float(np.abs(self(omega) - direct).max() / scale)

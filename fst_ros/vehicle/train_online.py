@@ -1,0 +1,341 @@
+"""Incremental online solver of a whole train: every wheelset's force and rail displacement.
+
+The train's counterpart of :mod:`fst_ros.vehicle.online` (read its docstring: the same flags,
+settings, refinement with the LU factors of the last factorised speed, quasi-steady estimate),
+on a :class:`~fst_ros.vehicle.train_table.TrainTable`. The unknowns are the force harmonics of
+all wheelsets, n_w (2S+1) of them; H(v) is the cubic Hermite interpolant of the assembled
+cross-receptance matrix, V(w_n) the vehicle's contact stiffness at the harmonics of the
+current speed.
+
+**Position and direction.** ``position`` is the chainage of wheelset 1 (the wheelset at the
+front when the train moves towards increasing chainage). The wheelset numbering belongs to the
+vehicle: in travel towards decreasing chainage wheelset n leads and wheelset 1 trails, and
+``forces[j]`` is still the force on wheelset j + 1. Such a run is solved as the mirrored
+problem (the slab unit is mirror symmetric, and so is every train of identical symmetric cars,
+:meth:`~fst_ros.vehicle.train.VehicleModel.reversed_order`): the vehicle moving in +x with its
+wheelsets in the reverse order, wheelset n first, whose mirrored slab phase is
+:attr:`TrainPrediction.phase`. Units: N, m, m/s; force compressive positive, displacement
+downward positive.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import get_lapack_funcs
+
+from fst_ros import hermite
+from fst_ros.track.cross import assemble
+from fst_ros.vehicle.coupling import harmonic_frequencies
+from fst_ros.vehicle.multibody import ModalContactStiffness
+from fst_ros.vehicle.online import Flags, SolverConfig, _phase
+from fst_ros.vehicle.train_coupling import block_matrix
+
+_REVERSED, _SPEED_CLAMPED, _STATIONARY = int(Flags.REVERSED), int(Flags.SPEED_CLAMPED), \
+    int(Flags.STATIONARY)
+_LOSS_OF_CONTACT, _NOT_QUASI_STEADY = int(Flags.LOSS_OF_CONTACT), int(Flags.NOT_QUASI_STEADY)
+
+
+@dataclass(frozen=True)
+class TrainPrediction:
+    """One update for every wheelset (NaN arrays when no prediction was made)."""
+
+    forces: np.ndarray              #: (n_w,) contact force of wheelset j + 1, N (compressive +)
+    rail_displacements: np.ndarray  #: (n_w,) rail displacement under each wheelset, m (down +)
+    phase: float                    #: slab phase (m) of the leading wheelset's solved problem
+    speed: float                    #: |speed| of the solution, m/s
+    flags: Flags
+    resolved: bool                  #: the coupling was solved (not reused) in this update
+    min_forces: np.ndarray          #: (n_w,) minimum force over the slab period, N
+    quasi_steady_error: float = 0.0  #: estimated steady-state error, x the static load (max)
+
+    @property
+    def force(self):
+        """Force on wheelset 1 (N): the single-wheel field name."""
+        return float(self.forces[0])
+
+    @property
+    def rail_displacement(self):
+        """Rail displacement under wheelset 1 (m)."""
+        return float(self.rail_displacements[0])
+
+    @property
+    def min_force(self):
+        """Smallest minimum force over the wheelsets (N)."""
+        return float(np.min(self.min_forces))
+
+    @property
+    def valid(self):
+        """True when a prediction was made."""
+        return not self.flags & (Flags.INVALID_INPUT | Flags.ABSURD_SPEED)
+
+
+@dataclass
+class TrainSolverState:
+    """Explicit state carried between updates (as :class:`~fst_ros.vehicle.online.SolverState`;
+    the harmonics are (n_w, 2S+1) arrays, wheelsets in the forward order)."""
+
+    speed: float | None = None
+    force_h: np.ndarray | None = None
+    prev_speed: float | None = None
+    prev_force_h: np.ndarray | None = None
+    rail_h: np.ndarray | None = None
+    min_force: np.ndarray | None = None
+    lu: tuple | None = None
+    lu_speed: float | None = None
+    rho: float = 0.0
+    rho_dist: float = 0.0
+    n_solves: int = 0
+    n_factorisations: int = 0
+    n_refinements: int = 0
+    last_speed: float | None = None
+    last_time: float | None = None
+    accel: float = 0.0
+    speed_sensitivity: np.ndarray | None = None   #: (n_w,) sum_n!=0 |dF_n/dv|, N per m/s
+    stats: dict = field(default_factory=dict)
+
+
+def slowest_decay_time(model):
+    """Decay time (s) of the slowest vehicle mode on held wheelsets, 1 / min(-Re lambda)."""
+    asm = model.assembly
+    i = asm.internal_dofs
+    if i.size == 0:
+        return math.inf
+    M, C, K = (X[np.ix_(i, i)] for X in (asm.M, asm.C, asm.K))
+    n = i.size
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    rate = -np.linalg.eigvals(A).real
+    rate = rate[rate > 0.0]
+    return 1.0 / rate.min() if rate.size else math.inf
+
+
+class TrainKernel:
+    """Per-table precomputation (assembled matrices, Hermite blocks, LAPACK routines)."""
+
+    def __init__(self, table):
+        self.table = table
+        self.model = table.model
+        self.n = table.n_wheelsets
+        self.S = table.S
+        self.m = 2 * self.S + 1
+        self.N = self.n * self.m
+        self.L = table.track.L
+        self.kH = self.model.kH
+        L = self.L
+        big = np.stack([block_matrix(assemble(H, table.index, self.model.offsets, L))
+                        for H in table.H_d])
+        tan = np.stack([block_matrix(assemble(T, table.index, self.model.offsets, L))
+                        for T in table.tangents])
+        if table.speeds.size > 1:
+            parts = [big[:-1], tan[:-1], big[1:], tan[1:]]
+        else:
+            parts = [big, tan, big, tan]
+        self.blocks = np.ascontiguousarray(np.concatenate(parts, axis=2))   # (n_int, N, 4N)
+        self.W = self.model.static_loads.astype(float)
+        self.Wmax = float(self.W.max())
+        self.rhs = np.zeros((self.n, self.m), dtype=complex)
+        self.rhs[:, self.S] = self.W
+        self.rhs = self.rhs.ravel()
+        self.getrf, self.getrs = get_lapack_funcs(('getrf', 'getrs'), (self.blocks,))
+        self.eye = np.eye(self.N, dtype=complex)
+        self.speeds = table.speeds.tolist()
+        self.omega_per_speed = harmonic_frequencies(1.0, L, self.S)
+        self.phase_per_m = 2j * math.pi * np.arange(-self.S, self.S + 1) / L
+        self.offsets = self.model.offsets
+        self.perm = self.model.reversed_order()
+        self.tau = slowest_decay_time(self.model)
+        self.zero = self.S
+        # V(w) by the modal form, checked against the direct condensation once
+        self.V = ModalContactStiffness(self.model.assembly)
+        w = self.omega_per_speed * max(self.speeds[-1], 1.0)
+        if self.V.max_deviation(np.concatenate([w, w / 97.0])) > 1e-9:
+            self.V = self.model.contact_stiffness
+
+    def hermite(self, speed):
+        """(interval i, weights (4,)) of the Hermite interpolant at speed (m/s)."""
+        if len(self.speeds) == 1:
+            return 0, np.array([1.0, 0.0, 0.0, 0.0])
+        i, u, h = hermite.locate(self.speeds, speed)
+        return i, hermite.basis(float(u), h)
+
+    def contact_stiffness(self, speed):
+        """V(w_n) (N/m), (2S+1, n, n), with V(0) = 0 for the static harmonic."""
+        V = self.V(self.omega_per_speed * speed)
+        if speed == 0.0:
+            return np.zeros_like(V)
+        V[self.zero][np.abs(V[self.zero]) < 1e-9] = 0.0
+        return V
+
+    def operators(self, speed):
+        """(blocks (N, 4N), weights (4,), V (m, n, n)) at speed (m/s)."""
+        i, w = self.hermite(speed)
+        return self.blocks[i], w, self.contact_stiffness(speed)
+
+    def apply_H(self, B, w, x):
+        """H(v) x (m) for the interpolated receptance."""
+        return B @ np.outer(w, x).ravel()
+
+    def apply_V(self, V, y):
+        """Block-diagonal V times y (N), y wheelset-major (N,)."""
+        return np.einsum('pjk,kp->jp', V, y.reshape(self.n, self.m)).ravel()
+
+    def factor(self, B, w, V):
+        """LAPACK LU of A = I - V (H + I/kH)."""
+        G = (B.reshape(self.N, 4, self.N).transpose(0, 2, 1) @ w)
+        if self.kH is not None:
+            G = G + self.eye / self.kH
+        VG = np.einsum('pjk,kpx->jpx', V, G.reshape(self.n, self.m, self.N))
+        lu, piv, info = self.getrf(self.eye - VG.reshape(self.N, self.N))
+        if info != 0:
+            raise np.linalg.LinAlgError(f'singular harmonic-balance matrix (info={info})')
+        return lu, piv
+
+    def solve_lu(self, lu, r):
+        x, info = self.getrs(lu[0], lu[1], r)
+        return x
+
+
+def _residual(kern, B, w, V, F):
+    HF = kern.apply_H(B, w, F)
+    GF = HF if kern.kH is None else HF + F / kern.kH
+    return kern.rhs - F + kern.apply_V(V, GF), HF
+
+
+def _min_forces(kern, F):
+    """(n,) minimum force over the slab period (N): cheap bound first, grid if needed."""
+    Fh = F.reshape(kern.n, kern.m)
+    bound = kern.W - (np.abs(Fh).sum(axis=1) - np.abs(Fh[:, kern.zero]))
+    if (bound > 0.0).all():
+        return bound
+    s = np.linspace(0.0, kern.L, 8 * kern.m, endpoint=False)
+    vals = (Fh @ np.exp(np.outer(kern.phase_per_m, s))).real.min(axis=1)
+    return np.where(bound > 0.0, bound, vals)
+
+
+def _solve(kern, state, config, speed):
+    """Re-solve the coupling at |speed| (m/s) (the refinement of online._solve)."""
+    B, w, V = kern.operators(speed)
+    if state.force_h is None:
+        F = kern.rhs.copy()
+    elif state.prev_force_h is None or state.prev_speed == state.speed:
+        F = state.force_h
+    else:
+        F = state.force_h + (state.force_h - state.prev_force_h) * (
+            (speed - state.speed) / (state.speed - state.prev_speed))
+    tol = config.refine_tol * kern.Wmax
+    done, iters = False, 0
+    if state.lu is not None:
+        dist = abs(speed - state.lu_speed)
+        rho = state.rho * dist / state.rho_dist if state.rho_dist else 0.0
+        if rho < config.max_rho:
+            r, HF = _residual(kern, B, w, V, F)
+            iters, err = 1, np.abs(r).max()
+            done = err <= tol
+            while not done and iters <= config.max_refine:
+                F = F + kern.solve_lu(state.lu, r)
+                r, HF = _residual(kern, B, w, V, F)
+                iters += 1
+                new = np.abs(r).max()
+                if dist > 0.0 and err > 0.0:
+                    state.rho, state.rho_dist = new / err, dist
+                done = new <= tol
+                if new >= config.max_rho * err:
+                    break
+                err = new
+    state.n_refinements += iters
+    if not done:
+        state.lu = kern.factor(B, w, V)
+        state.lu_speed = speed
+        state.rho, state.rho_dist = 0.0, 0.0
+        state.n_factorisations += 1
+        F = kern.solve_lu(state.lu, kern.rhs)
+        HF = kern.apply_H(B, w, F)
+    if state.force_h is not None and state.speed != speed:
+        slope = np.abs((F - state.force_h) / (speed - state.speed)).reshape(kern.n, kern.m)
+        state.speed_sensitivity = slope.sum(axis=1) - slope[:, kern.zero]
+    state.prev_speed, state.prev_force_h = state.speed, state.force_h
+    state.speed, state.force_h, state.rail_h = speed, F, HF
+    state.min_force = _min_forces(kern, F)
+    state.n_solves += 1
+
+
+def train_step(kernel, state, config, speed, position, time=None):
+    """One update of the whole train: returns a :class:`TrainPrediction` (state in place).
+
+    speed (m/s, signed along the chainage), position (chainage of wheelset 1, m), time (s,
+    optional: the acceleration estimate of the quasi-steady check).
+    """
+    n = kernel.n
+    nan = np.full(n, math.nan)
+    if not (math.isfinite(speed) and math.isfinite(position)):
+        return TrainPrediction(nan, nan, math.nan, math.nan, Flags.INVALID_INPUT, False, nan)
+    if abs(speed) > config.absurd_speed:
+        return TrainPrediction(nan, nan, math.nan, abs(speed), Flags.ABSURD_SPEED, False, nan)
+    flags = 0
+    v = abs(speed)
+    if speed < 0.0:
+        flags |= _REVERSED
+    if v > kernel.speeds[-1]:
+        flags |= _SPEED_CLAMPED
+        v = kernel.speeds[-1]
+    if v < config.stationary_speed:
+        flags |= _STATIONARY
+    if time is not None and state.last_time is not None and time > state.last_time:
+        dt = time - state.last_time
+        raw = (abs(speed) - abs(state.last_speed)) / dt
+        state.accel += (raw - state.accel) * dt / (config.accel_smoothing_s + dt)
+    resolved = state.speed is None or abs(v - state.speed) > config.speed_tol
+    if resolved:
+        _solve(kernel, state, config, v)
+    F = state.force_h.reshape(n, kernel.m)
+    Y = state.rail_h.reshape(n, kernel.m)
+    if speed < 0.0:
+        lead = position + kernel.offsets[kernel.perm[0]]
+        s = _phase(config, kernel.L, lead, speed)
+    else:
+        s = _phase(config, kernel.L, position, speed)
+    e = np.exp(kernel.phase_per_m * s)
+    forces = (F @ e).real
+    rails = (Y @ e).real
+    mins = state.min_force
+    if speed < 0.0:                      # forward order m is physical wheelset perm[m]
+        out = np.empty((3, n))
+        out[:, kernel.perm] = np.stack([forces, rails, mins])
+        forces, rails, mins = out
+    if (state.min_force <= 0.0).any():
+        flags |= _LOSS_OF_CONTACT
+    qs = 0.0
+    if state.speed_sensitivity is not None:
+        qs = float(abs(state.accel) * kernel.tau * (state.speed_sensitivity / kernel.W).max())
+    if qs > config.quasi_steady_tol:
+        flags |= _NOT_QUASI_STEADY
+    state.last_speed = speed
+    if time is not None:
+        state.last_time = time
+    return TrainPrediction(forces, rails, s, state.speed, Flags(flags), resolved, mins, qs)
+
+
+class TrainOnlineSolver:
+    """Stateful wrapper of :func:`train_step` around one TrainTable (as OnlineSolver)."""
+
+    def __init__(self, table, config=None):
+        self.table = table
+        self.config = config or SolverConfig()
+        self.kernel = TrainKernel(table)
+        self.state = TrainSolverState()
+
+    def update(self, speed, position, time=None):
+        """TrainPrediction for a (speed m/s, chainage of wheelset 1 m, optional time s)."""
+        return train_step(self.kernel, self.state, self.config, float(speed), float(position),
+                          None if time is None else float(time))
+
+    def reset(self):
+        """Forget the current solution."""
+        self.state = TrainSolverState()
+
+    def reset_motion(self):
+        """Forget the motion history; keep the solution."""
+        st = self.state
+        st.last_speed, st.last_time, st.accel = None, None, 0.0
