@@ -162,9 +162,10 @@ class TrainKernel:
 
     def contact_stiffness(self, speed):
         """V(w_n) (N/m), (2S+1, n, n), with V(0) = 0 for the static harmonic."""
-        V = self.V(self.omega_per_speed * speed)
         if speed == 0.0:
-            return np.zeros_like(V)
+            return np.zeros((self.m, self.n, self.n), dtype=complex)
+        half = self.V(self.omega_per_speed[self.zero:] * speed)     # n = 0..S
+        V = np.concatenate([half[:0:-1].conj(), half])               # V(-w) = conj V(w)
         V[self.zero][np.abs(V[self.zero]) < 1e-9] = 0.0
         return V
 

@@ -125,3 +125,22 @@ def test_car_dmf_close_to_but_not_its_isolated_wheelset(track, car):
     d = sol.dmf()
     assert np.abs(d - iso.dmf()[0]).max() > 1e-4
     assert abs(d[0, 1] - d[1, 1]) > 1e-4
+
+
+def test_hertz_contact_per_wheelset(track, car, vehicle):
+    """kH in series at every wheelset: the rigid limit as kH grows (error ~ 1/kH), and the
+    one-wheelset train with kH is the half vehicle with kH (measured: 0.79 N at 1.4e9 N/m,
+    1.05e-3 of that at 1000 times the stiffness)."""
+    v = 80 / 3.6
+    H = cross_receptance(track, v, 10, [0.0, -2.4, -12.6, -15.0]).value
+    rigid = solve_train(car, H, v, track.L)
+    soft = solve_train(car.replace(kH=1.4e9), H, v, track.L)
+    stiff = solve_train(car.replace(kH=1.4e12), H, v, track.L)
+    d_soft = np.abs(soft.force - rigid.force).max()
+    d_stiff = np.abs(stiff.force - rigid.force).max()
+    assert d_soft > 0.3 and 0.5e-3 < d_stiff / d_soft < 2e-3
+    assert np.allclose(soft.wheelset - soft.rail, soft.force / 1.4e9, rtol=1e-12, atol=0)
+    H1 = pf.harmonic_receptance(track, v, 10).value[0]
+    a = solve_periodic(vehicle.replace(kH=1.4e9), H1, v, track.L)
+    b = solve_train(vehicle.replace(kH=1.4e9), H1[None, None], v, track.L)
+    assert np.abs(a.force - b.force[0]).max() <= 1e-14 * vehicle.weight
