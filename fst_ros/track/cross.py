@@ -12,17 +12,19 @@ behind): the displacement harmonic p under wheelset j per unit load harmonic n a
 The phases carry each wheel's own slab phase; they hold at v = 0 as well (a_k / v cancels).
 
 **One quadrature pass for every offset.** The distinct differences d = a_j - a_k share the nodes
-of one adaptive xi-integral, their solutions and factorised unit matrices: per node the
-free-wave part ``Y(xi)[p, n]`` (a Q x 8 by 8 x Nn product) is formed once, and the output at
-offset d is ``exp(2 pi i p d / L) * sum over nodes of w exp(-i xi d) Y(xi)`` (one batched
-matrix product for all offsets). The particular part of the integrand (the load on the
-uniform two-beam track) sits on the diagonal p = n; at d = 0 it is integrated with the rest
-(so a single wheelset gets exactly the single-wheel integral), at d != 0 it is taken in closed
-form, by residues (:func:`fst_ros.track.continuous.point_receptance` at w0 + w_n): its
-integrand decays only like xi^-4 and oscillates like exp(-i xi d), which would need many more
-nodes, while the free-wave part decays fast. The pass still refines where exp(-i xi d)
-oscillates over a panel, so it needs more nodes than a single-wheel integral (see
-``benchmarks/bench_cross.py`` for the cost against one solve per offset).
+of one adaptive xi-integral, their solutions and factorised unit matrices. Per node the
+integrand ``Z(xi)[p, n]`` of ``H^(0)`` (free waves plus the particular part on p = n) is
+formed once; ``H^(d)`` is ``exp(2 pi i p d / L)`` times the integral of ``Z(xi) exp(-i xi d)``,
+since the offset phase ``exp(-i (xi - 2 pi p / L) d)`` factors. d = 0 takes the plain
+Gauss-Kronrod sums (a single wheelset gets exactly the single-wheel integral). For d != 0 the
+factor exp(-i xi d) oscillates over a panel, so each panel is summed Filon-fashion
+(:func:`_filon`): the smooth Z dxi/dtau is interpolated through the 15 Kronrod nodes (and
+through the 7 Gauss nodes for the error estimate) and integrated against the exponential
+exactly, by a Gauss-Legendre rule fine enough for its phase. The adaptive refinement then
+follows the smoothness of Z, as for one wheel, not the oscillation: the car's nine offsets
+take about 1.0-1.2 times the nodes of the single-wheel integral (``benchmarks/bench_cross.py``).
+Outer tail panels over which the phase turns by more than :data:`SPAN_CAP` are left out for
+d != 0 and their integral of |Z| is counted as error (refined until it is within tolerance).
 
 Conventions as in :mod:`fst_ros.track.periodic_fourier`: time factor exp(+i w t), displacement
 and load positive downward, s measured from a slab joint.
@@ -35,13 +37,29 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fst_ros.track import periodic_fourier as pf
-from fst_ros.track.continuous import point_receptance
-from fst_ros.track.quadrature import integrate_real_line
+from fst_ros.track.quadrature import NODES, W_GAUSS, W_KRONROD, integrate_real_line, t_of_xi, xi_of_t
 
 #: offsets closer than this (m) are the same offset
 OFFSET_RESOLUTION = 1e-9
-#: initial panels per radian of the phase xi * max|d| over the core (0: the single-wheel layout)
-PANELS_PER_RADIAN = 0.25
+#: a panel over which exp(-i xi d) turns by more than this (rad) is not integrated for that
+#: d: its contribution is bounded by the integral of |integrand| (the tails), or it is split
+SPAN_CAP = 1000.0
+_GAUSS = np.flatnonzero(W_GAUSS)            # the 7 Gauss nodes among the 15 Kronrod nodes
+_LAGRANGE = {}
+
+
+def _lagrange(n_fine):
+    """(Gauss-Legendre points tau, weights, Lagrange bases at tau of the 15 Kronrod nodes
+    (n, 15) and of the 7 Gauss nodes (n, 7)) for n_fine (even: tau never hits a node)."""
+    if n_fine not in _LAGRANGE:
+        tau, w = np.polynomial.legendre.leggauss(n_fine)
+        bases = []
+        for nodes in (NODES, NODES[_GAUSS]):
+            bw = 1.0 / np.prod(nodes[:, None] - nodes[None, :] + np.eye(nodes.size), axis=1)
+            r = bw[None, :] / (tau[:, None] - nodes[None, :])
+            bases.append(r / r.sum(axis=1, keepdims=True))
+        _LAGRANGE[n_fine] = (tau, w, bases[0], bases[1])
+    return _LAGRANGE[n_fine]
 
 
 def offset_differences(offsets):
@@ -94,10 +112,39 @@ def assemble(H_d, index, offsets, L):
     return blocks * ph[None, :, :, None] * ph.conj()[None, :, None, :]
 
 
-def _closed_form_diagonal(track, speed, omega0, S, d):
-    """Particular (uniform-track) part of H^(d) on its diagonal, (len(d), 2S+1) m/N, d != 0."""
-    w = omega0 + 2.0 * math.pi * np.arange(-S, S + 1) * speed / track.L
-    return np.stack([point_receptance(track, d, omega0=wn, speed=speed) for wn in w], axis=-1)
+def _filon(xi, wk, Y, d, dmax, X, kron, gauss, rows):
+    """Filon-type panel sums of Y(xi) exp(-i xi d) for offsets d != 0 (into kron/gauss rows).
+
+    On each panel the smooth integrand f = Y dxi/dtau (known at the 15 Kronrod nodes) is
+    replaced by its interpolating polynomial (degree 14; degree 6 through the 7 Gauss nodes for
+    the error estimate) and multiplied by exp(-i xi(tau) d) exactly, by Gauss-Legendre
+    quadrature fine enough for the phase: the oscillation no longer needs more panels, only
+    the smoothness of Y does. Panels over which the phase turns by more than SPAN_CAP (the
+    outer tails) are left out for that offset, and the integral of |f| over them is their error.
+    """
+    t = t_of_xi(xi, X)
+    centre = t[:, 7]
+    half = (t[:, -1] - t[:, 0]) / (2.0 * NODES[-1])
+    f = Y * (wk / W_KRONROD[None, :])[:, :, None]                  # (np, 15, x): Y dxi/dtau
+    with np.errstate(divide='ignore', invalid='ignore'):
+        width = np.abs(xi_of_t(np.minimum(centre + half, 1.0), X) -
+                       xi_of_t(np.maximum(centre - half, -1.0), X))
+    span = np.where(np.isfinite(width), width, np.inf) * dmax
+    core = span <= SPAN_CAP
+    # fine points per panel: 24 + 0.75 rad^-1 of phase, rounded up to a power of two
+    need = np.where(core, 24.0 + 0.75 * np.where(core, span, 0.0), 0.0)
+    bucket = np.where(core, 2 ** np.ceil(np.log2(np.maximum(need, 32.0))), 0).astype(int)
+    for n_fine in np.unique(bucket[core]):
+        tau, wf, LK, LG = _lagrange(int(n_fine))
+        c = np.flatnonzero(bucket == n_fine)
+        xf = xi_of_t(centre[c, None] + half[c, None] * tau[None, :], X)   # (nc, n_f)
+        E = np.exp(-1j * xf[:, None, :] * d[None, :, None]) * wf          # (nc, n_d, n_f)
+        kron[c[:, None], rows[None, :]] = np.matmul(E @ LK, f[c])
+        gauss[c[:, None], rows[None, :]] = np.matmul(E @ LG, f[c][:, _GAUSS])
+    tail = np.flatnonzero(~core)
+    if tail.size:
+        bound = np.einsum('k,pkx->px', W_KRONROD, np.abs(f[tail]))
+        gauss[tail[:, None], rows[None, :]] = bound[:, None, :]
 
 
 def offset_receptances(track, speed, S, differences, *, omega0=0.0, settings=None,
@@ -138,30 +185,27 @@ def offset_receptances(track, speed, S, differences, *, omega0=0.0, settings=Non
         raise ValueError('differences must be distinct')
     iz = int(np.flatnonzero(zero)[0]) if zero.any() else None
     X, breaks = pf.quadrature_layout(track, speed, float(omega0), S, settings)
-    if d.size and PANELS_PER_RADIAN and np.abs(d).max() > 0:
-        # start with panels that resolve exp(-i xi d) at the largest offset
-        h = 1.0 / (PANELS_PER_RADIAN * np.abs(d).max())
-        if h < breaks[1] - breaks[0]:
-            breaks = np.linspace(-X, X, int(math.ceil(2.0 * X / h)) + 1)
     diag = np.arange(m)
+    nz = np.flatnonzero(~zero)
+    dmax = float(np.abs(d).max()) if d.size else 0.0
 
     def panel_func(xi, wk, wg):
         n_pan, nq = xi.shape
         sol = pf.solve_nodes(track, xi.ravel(), float(omega0), speed, p)
-        out = []
+        Z = np.zeros((n_pan * nq, m, m), dtype=complex)
         if sol.coef is not None:
             Fm = pf.wave_means(sol.lam, sol.xi, p, L) * sol.u[:, 0, None, :]   # (N, Q, nw)
-            Y = np.matmul(Fm, sol.coef).reshape(n_pan, nq, m * m)          # (np, nq, Q*Nn)
-        for w in (wk, wg):
-            ph = np.exp(-1j * xi[:, None, :] * d[None, :, None])          # (np, n_d, nq)
-            tot = np.zeros((n_pan, d.size, m, m), dtype=complex)
-            if sol.coef is not None:
-                tot += np.matmul(ph * w[:, None, :], Y).reshape(n_pan, d.size, m, m)
-            if iz is not None:
-                part = sol.part[:, 0, :].reshape(n_pan, nq, m)
-                tot[:, iz, diag, diag] += np.einsum('pk,pkn->pn', w, part)
-            out.append(tot)
-        return out[0], out[1]
+            Z += np.matmul(Fm, sol.coef)
+        Z[:, diag, diag] += sol.part[:, 0, :]
+        Z = Z.reshape(n_pan, nq, m * m)
+        kron = np.zeros((n_pan, d.size, m * m), dtype=complex)
+        gauss = np.zeros_like(kron)
+        if iz is not None:
+            kron[:, iz] = np.einsum('pk,pkx->px', wk, Z)
+            gauss[:, iz] = np.einsum('pk,pkx->px', wg, Z)
+        if nz.size:
+            _filon(xi, wk, Z, d[nz], dmax, X, kron, gauss, nz)
+        return kron.reshape(n_pan, d.size, m, m), gauss.reshape(n_pan, d.size, m, m)
 
     def norm(abs_err, value):
         ref = np.abs(value).max()
@@ -171,10 +215,6 @@ def offset_receptances(track, speed, S, differences, *, omega0=0.0, settings=Non
                               max_nodes=settings.max_nodes, progress=progress)
     value = res.value / (2.0 * math.pi)
     value = value * np.exp(2j * math.pi * np.outer(d, p) / L)[:, :, None]
-    nonzero = np.flatnonzero(~zero)
-    if nonzero.size:
-        value[nonzero[:, None], diag, diag] += _closed_form_diagonal(track, speed, float(omega0),
-                                                                    S, d[nonzero])
     ref = float(np.abs(value).max()) or 1.0
     return pf.PFResult(value=value, error=res.error * ref, rel_error=res.error,
                        n_nodes=res.n_nodes, converged=res.converged,

@@ -28,27 +28,28 @@ def test_one_wheelset_is_the_single_wheel_receptance(track):
 
 @pytest.mark.parametrize('d', [2.4, -2.4, -10.2])
 def test_offsets_agree_with_separate_tight_solves(track, d):
-    """One pass for all offsets (closed-form particular part, numerical free waves) against
-    harmonic_receptance at the offset with rtol 1e-9: measured 4.1e-11 (-2.4 m), 4.3e-12
-    (2.4 m), 9.0e-12 (-10.2 m) of max |H|, at the default rtol 1e-6."""
+    """One pass for all offsets (Filon-type panel sums of the shared integrand) against
+    harmonic_receptance at the offset with rtol 1e-9: measured 5.4e-10 (-2.4 m), 5.1e-10
+    (2.4 m), 2.7e-10 (-10.2 m) of max |H|, at the default rtol 1e-6."""
     v = 80 / 3.6
     S = 11
     c = cross_receptance(track, v, S, CAR)
     i = int(np.argmin(np.abs(c.differences - d)))
     ref = pf.harmonic_receptance(track, v, S, outputs=[('rail', d)], settings=TIGHT).value[0]
     scale = np.abs(c.H_d).max()
-    assert np.abs(c.H_d[i] - ref).max() <= 1.3e-10 * scale
+    assert np.abs(c.H_d[i] - ref).max() <= 1.6e-9 * scale
     assert c.converged and c.rel_error <= 1e-6
 
 
 def test_static_cross_receptances_are_reciprocal(track):
     """At v = 0 the rail under wheelset j per load at k equals that under k per load at j
-    (Maxwell-Betti), in every harmonic; the pass never uses it."""
+    (Maxwell-Betti), in every harmonic; the pass never uses it (measured 2.1e-9 of max |H|,
+    both checks)."""
     c = cross_receptance(track, 0.0, 6, CAR)
     H = c.value
-    assert np.abs(H - H.transpose(1, 0, 2, 3)).max() <= 1e-9 * np.abs(H).max()
+    assert np.abs(H - H.transpose(1, 0, 2, 3)).max() <= 6e-9 * np.abs(H).max()
     # and a static field is Toeplitz in the harmonics: H[p, n] depends on p - n only
-    assert np.abs(H[0, 1, 1:, 1:] - H[0, 1, :-1, :-1]).max() <= 1e-9 * np.abs(H).max()
+    assert np.abs(H[0, 1, 1:, 1:] - H[0, 1, :-1, :-1]).max() <= 6e-9 * np.abs(H).max()
 
 
 def test_assemble_puts_each_wheel_on_its_own_slab_phase():
