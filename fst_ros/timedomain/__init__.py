@@ -11,13 +11,18 @@ Conventions: displacements positive downward, contact force positive compressive
 x [m] with slab joints at x = j L, slab phase s = x mod L in [0, L).
 
 Main entry points: :func:`simulate` (a run), :func:`steady_state_cycle` and :func:`dmf`
-(post-processing), :mod:`fst_ros.cli.timedomain` (command line), :mod:`.exact` (reference
+(post-processing), :func:`simulate_train` and :func:`train_steady_cycle` (several wheelsets: a
+train of vertical cars, :mod:`.car` and :mod:`.train`), :mod:`fst_ros.cli.timedomain` (command line), :mod:`.exact` (reference
 solutions of the uniform track) and :mod:`.convergence` (refinement studies).
 """
 from fst_ros.timedomain.analysis import SteadyCycle, dmf, mean_force, steady_state_cycle
 from fst_ros.timedomain.profile import SpeedProfile, kmh
 from fst_ros.timedomain.simulate import (FEResult, FESettings, default_duration, settle_time,
                                          simulate, static_state)
+from fst_ros.timedomain.train import (FETrainResult, TrainSteadyCycle, simulate_train,
+                                      train_mean_force, train_steady_cycle)
 
-__all__ = ['FEResult', 'FESettings', 'SpeedProfile', 'SteadyCycle', 'default_duration', 'dmf',
-           'kmh', 'mean_force', 'settle_time', 'simulate', 'static_state', 'steady_state_cycle']
+__all__ = ['FEResult', 'FESettings', 'FETrainResult', 'SpeedProfile', 'SteadyCycle',
+           'TrainSteadyCycle', 'default_duration', 'dmf', 'kmh', 'mean_force', 'settle_time',
+           'simulate', 'simulate_train', 'static_state', 'steady_state_cycle',
+           'train_mean_force', 'train_steady_cycle']
