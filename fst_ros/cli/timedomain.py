@@ -5,6 +5,11 @@ Examples::
     python -m fst_ros.cli.timedomain --speed 80 --out out/td80
     python -m fst_ros.cli.timedomain --speed 80 --brake 1.0 --out out/td_brake
     python -m fst_ros.cli.timedomain --speed 300 --zeta 0.5 --joints continuous
+    python -m fst_ros.cli.timedomain --train config/train_reference.yaml --speed 80 --out out/tr
+
+With ``--train`` the vehicle is a train of cars (TrainParams): one CSV column per wheelset and
+vehicle DOF, the steady cycle against the leading wheelset's slab phase, and one PNG per
+wheelset (``wheelset_<j>.png``).
 """
 from __future__ import annotations
 
@@ -19,7 +24,7 @@ import numpy as np
 from fst_ros.timedomain import analysis
 from fst_ros.timedomain.profile import SpeedProfile, kmh
 from fst_ros.timedomain.simulate import FESettings, default_duration, settle_time, simulate
-from fst_ros.vehicle.params import load_track_vehicle
+from fst_ros.vehicle.params import TrainParams, load_track_vehicle
 
 
 def build_parser():
@@ -50,6 +55,10 @@ def build_parser():
                    help='slab joints override')
     p.add_argument('--track', type=Path, default=None, help='track YAML [config reference]')
     p.add_argument('--vehicle', type=Path, default=None, help='vehicle YAML [config reference]')
+    p.add_argument('--train', type=Path, default=None, metavar='YAML',
+                   help='run a train of cars (a YAML with a train: section, e.g. '
+                        'config/train_reference.yaml) instead of the half vehicle; '
+                        '--zeta/--kH/--brake do not apply')
     p.add_argument('--elements-per-slab', type=int, default=d.elements_per_slab,
                    help=f'FE elements per slab [{d.elements_per_slab}]')
     p.add_argument('--steps-per-element', type=int, default=d.steps_per_element,
@@ -136,6 +145,8 @@ def plot_run(path, result, title, static_suspension=0.0):
 def main(args=None):
     """Run one case from the command line; returns the exit code (0 on success)."""
     args = build_parser().parse_args(args)
+    if args.train is not None:
+        return train_main(args)
     try:                              # every check before the (long) simulation
         if not (math.isfinite(args.speed) and args.speed >= 0):
             raise ValueError(f'--speed must be finite and >= 0, got {args.speed:g} km/h')
@@ -193,3 +204,87 @@ def main(args=None):
 
 if __name__ == '__main__':
     sys.exit(main())
+
+
+def plot_wheelset(path, result, j, title):
+    """PNG of wheelset j's (0-based) contact force / static load and the rail and slab
+    displacement under it [mm] against the leading wheelset's chainage [m]."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    axes[0].plot(result.x, result.force[j] / result.static_loads[j], lw=0.8)
+    axes[0].set_ylabel(f'force wheelset {j + 1} / static load')
+    axes[1].plot(result.x, 1e3 * result.rail[j], lw=0.8, label='rail under wheelset')
+    axes[1].plot(result.x, 1e3 * result.slab[j], lw=0.8, label='slab under wheelset')
+    axes[1].set_ylabel('displacement [mm] (down +)')
+    axes[1].set_xlabel('leading wheelset position x_1 [m] (slab joints at x = j L)')
+    axes[1].legend(loc='best')
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def train_main(args):
+    """The --train run: constant speed only; CSV + steady cycle + summary + PNG per wheelset."""
+    from fst_ros.timedomain import train as fe_train
+    try:
+        if not (math.isfinite(args.speed) and args.speed > 0):
+            raise ValueError(f'--speed must be finite and > 0 with --train, got '
+                             f'{args.speed:g} km/h')
+        if args.brake is not None or args.accel is not None:
+            raise ValueError('--brake/--accel are not supported with --train')
+        track, _ = load_track_vehicle(args.track, None)
+        if args.joints is not None:
+            track = track.replace(slab_joints=args.joints)
+        train = TrainParams.from_yaml(args.train)
+        if args.kH is not None:
+            train = train.replace(kH=args.kH)
+        profile = SpeedProfile(kmh(args.speed))
+        settings = FESettings(elements_per_slab=args.elements_per_slab,
+                              steps_per_element=args.steps_per_element, dt_max=args.dt_max,
+                              alpha=args.alpha)
+        duration = args.duration if args.duration is not None else \
+            fe_train.default_duration(track, train, profile)
+        if not (math.isfinite(duration) and duration > 0):
+            raise ValueError('--duration must be > 0 s')
+        out = args.out
+        out.mkdir(parents=True, exist_ok=True)
+        (out / 'run.csv').touch()
+    except (ValueError, OSError) as exc:
+        print(f'fst-timedomain: {exc}', file=sys.stderr)
+        return 2
+    result = fe_train.simulate_train(track, train, profile, duration=duration,
+                                     settings=settings, progress=not args.no_progress)
+    write_csv(out / 'run.csv', result.arrays())
+    summary = dict(result.info, speed_kmh=args.speed, static_loads=result.static_loads.tolist(),
+                   offsets=result.offsets.tolist(), track=track.to_dict(),
+                   train=train.to_dict())
+    try:
+        cycle = fe_train.train_steady_cycle(result, n_periods=args.periods)
+    except ValueError as exc:
+        print(f'no steady-state cycle: {exc}')
+    else:
+        cols = {'phase': cycle.phase}
+        for j in range(result.n_wheelsets):
+            cols[f'force_{j + 1}'] = cycle.force[j]
+            cols[f'rail_{j + 1}'] = cycle.rail[j]
+        write_csv(out / 'steady_cycle.csv', cols)
+        summary.update(dmf=cycle.dmf().tolist(), periodicity=cycle.periodicity.tolist())
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
+    if not args.no_plot:
+        for j in range(result.n_wheelsets):
+            plot_wheelset(out / f'wheelset_{j + 1}.png', result, j,
+                          f'FE time domain, {train.n_cars} car(s), {args.speed:g} km/h, '
+                          f'wheelset {j + 1} at {result.offsets[j]:g} m')
+    print('h = {element_length:.4g} m, dt = {dt:.4g} s, {n_steps} steps, {n_wheelsets} '
+          'wheelsets, mesh {track_length:g} m, {wall_time:.1f} s'.format(**result.info))
+    if 'dmf' in summary:
+        print('DMF per wheelset (max, min): ' + ', '.join(
+            f'{a:.5f}/{b:.5f}' for a, b in summary['dmf']))
+    print(f'wrote {out}/run.csv, {out}/steady_cycle.csv' + (
+        '' if args.no_plot else f', {out}/wheelset_*.png'))
+    return 0

@@ -2,11 +2,14 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from fst_ros.cli import timedomain as cli
+
+TRAIN_YAML = Path(__file__).resolve().parents[2] / 'config' / 'train_reference.yaml'
 
 
 def test_help_runs_as_a_module():
@@ -72,3 +75,26 @@ def test_bad_arguments_are_one_line_errors(argv, message, tmp_path, capsys):
     assert cli.main(argv + ['--no-progress']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith('fst-timedomain: ') and message in err[0]
+
+
+def test_train_run_writes_csv_and_a_png_per_wheelset(tmp_path, capsys):
+    """--train: one car, columns per wheelset, steady cycle on the leading wheelset's phase."""
+    out = tmp_path / 'train'
+    code = cli.main(['--train', str(TRAIN_YAML), '--speed', '120', '--duration',
+                     '0.6', '--periods', '1', '--elements-per-slab', '24', '--out', str(out),
+                     '--no-progress'])
+    assert code == 0
+    cols = _read_csv(out / 'run.csv')
+    assert {'force_1', 'force_4', 'rail_4', 'car1_body_z', 'car1_bogie2_pitch'} <= set(cols)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['n_wheelsets'] == 4
+    assert summary['offsets'] == pytest.approx([0.0, -2.4, -12.6, -15.0], abs=1e-12)
+    assert summary['static_loads'] == pytest.approx([107910.0] * 4)
+    for j in range(1, 5):
+        assert (out / f'wheelset_{j}.png').stat().st_size > 10_000
+        assert 0.9 < cols[f'force_{j}'][-500:].min() / 107910.0 < 1.0
+    cycle = _read_csv(out / 'steady_cycle.csv')
+    assert list(cycle)[:3] == ['phase', 'force_1', 'rail_1']
+    assert 'DMF per wheelset' in capsys.readouterr().out
+    assert cli.main(['--train', str(TRAIN_YAML), '--brake', '1', '--out',
+                     str(out), '--no-progress']) == 2
