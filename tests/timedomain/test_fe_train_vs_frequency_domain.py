@@ -13,25 +13,17 @@ import pytest
 from fst_ros.timedomain.profile import SpeedProfile, kmh
 from fst_ros.timedomain.train import simulate_train, train_steady_cycle
 from fst_ros.vehicle.params import TrainParams
+from fst_ros.vehicle.train_coupling import steady_response
 
-try:
-    from fst_ros.vehicle.train_coupling import steady_response
-except ImportError:       # the frequency-domain train coupling is not on this branch yet
-    steady_response = None
-
-pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(steady_response is None,
-                                 reason='fst_ros.vehicle.train_coupling.steady_response is '
-                                        'not available (the lead\'s train coupling has not '
-                                        'landed on this branch)')]
+pytestmark = pytest.mark.slow
 
 #: Agreement measured per speed (km/h) for the reference car (default FE settings and
 #: duration, one steady slab period): ``force`` max over wheelsets and the FE samples of
 #: |F_FE - F_FD| / static load, ``rail`` max over wheelsets of max |y_FE - y_FD| / max |y_FD|
 #: (rail under the wheelset), ``dmf`` max |DMF_FE - DMF_FD| over wheelsets, max and min;
 #: ``fe_dmf`` the FE (max, min) DMF of wheelsets 1..4 (for information). Measured with
-#: steady_response's defaults (truncation tolerance 1e-5 of the load) as the lead's working
-#: copy of fst_ros/vehicle/train_coupling.py stood before it was committed (FE: 15, 25, 33 s).
+#: steady_response's defaults (truncation tolerance 1e-5 of the load), re-measured on main
+#: with the Filon-type cross-receptance pass (the same figures; FE runs 13, 33, ~40 s).
 MEASURED = {
     40.0: dict(force=3.1e-6, rail=1.5e-6, dmf=2.5e-6,
                fe_dmf=((1.00076, 0.99950), (1.00114, 0.99922), (1.00076, 0.99950),
