@@ -375,16 +375,26 @@ def train_table_key(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None
     return h.hexdigest()
 
 
+def cached_train_table_path(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
+                            check_every=DEFAULT_CHECK_EVERY):
+    """Path where the train table of this request is cached (it may not exist yet); the name
+    is a prefix of :func:`train_table_key` (same arguments)."""
+    from fst_ros.vehicle.cache import cache_dir
+    key = train_table_key(track, vehicle, speeds, S, tol, settings=settings,
+                          check_every=check_every)
+    return cache_dir() / f't_{key[:20]}.npz'
+
+
 def get_or_build_train_table(track, vehicle, speeds, *, S='auto', tol=1e-4, path=None,
                              settings=None, check_every=DEFAULT_CHECK_EVERY, workers=None,
                              progress=None, log=print):
     """Load a train table or build and save it (the cache policy of
     :func:`fst_ros.vehicle.cache.get_or_build`); returns (table, path)."""
-    from fst_ros.vehicle.cache import cache_dir
     key = train_table_key(track, vehicle, speeds, S, tol, settings=settings,
                           check_every=check_every)
     cached = path is None
-    path = cache_dir() / f't_{key[:20]}.npz' if cached else Path(path)
+    path = cached_train_table_path(track, vehicle, speeds, S, tol, settings=settings,
+                                   check_every=check_every) if cached else Path(path)
     try:
         table = TrainTable.load(path, track=track, vehicle=VehicleModel.from_params(vehicle))
         if cached and table.meta.get('table_key') != key:
@@ -401,5 +411,5 @@ def get_or_build_train_table(track, vehicle, speeds, *, S='auto', tol=1e-4, path
     return table, path
 
 
-__all__ = ['FORMAT_VERSION', 'KIND', 'TrainTable', 'build_train_table', 'central_blocks',
-           'choose_S', 'get_or_build_train_table', 'train_table_key']
+__all__ = ['FORMAT_VERSION', 'KIND', 'TrainTable', 'build_train_table', 'cached_train_table_path',
+           'central_blocks', 'choose_S', 'get_or_build_train_table', 'train_table_key']
