@@ -1,6 +1,7 @@
 """``fst-dmf``: dynamic magnification factor against speed (Fig. 6), PNG and CSV.
 
-The curves come from :mod:`fst_ros.vehicle.dmf`.
+The curves come from :mod:`fst_ros.vehicle.dmf`; with ``--train [FILE]`` every wheelset of a
+train instead (:mod:`fst_ros.cli.train_dmf`, :mod:`fst_ros.vehicle.train_dmf`).
 """
 from __future__ import annotations
 
@@ -20,18 +21,38 @@ def main(args=None):
     """Write the DMF-against-speed CSV and PNG; returns the exit code."""
     parser = argparse.ArgumentParser(prog='fst-dmf', description=__doc__.split('\n')[0])
     parser.add_argument('--out', default='out/dmf', help='output directory')
-    parser.add_argument('--max-kmh', type=float, default=300.0, help='highest speed, km/h')
+    parser.add_argument('--max-kmh', type=float,
+                        help='highest speed, km/h (default 300, with --train 120)')
     parser.add_argument('--step-kmh', type=float, default=1.0, help='speed step, km/h')
-    parser.add_argument('--zeta', type=float, nargs='+', default=[0.1, 0.5],
-                        help='suspension damping ratios (default 0.1 0.5)')
+    parser.add_argument('--zeta', type=float, nargs='+',
+                        help='suspension damping ratios (default 0.1 0.5; not with --train)')
     parser.add_argument('--S', type=int, help='harmonics (default: chosen for --tol)')
     parser.add_argument('--tol', type=float, default=1e-4,
-                        help='force truncation tolerance, fraction of (M1+M2)g')
+                        help='force truncation tolerance, fraction of (M1+M2)g (with --train: '
+                             'of the largest static wheelset load)')
     parser.add_argument('--workers', type=int, help='processes (default: all CPUs)')
     parser.add_argument('--track', help='track parameter YAML')
-    parser.add_argument('--vehicle', help='vehicle parameter YAML')
+    parser.add_argument('--vehicle', help='vehicle parameter YAML (not with --train)')
+    parser.add_argument('--train', nargs='?', const='', metavar='FILE',
+                        help='every wheelset of a train (train: YAML; default '
+                             'config/train_reference.yaml) instead of the half vehicle')
+    parser.add_argument('--periods-at', metavar='KMH[,KMH...]',
+                        help='with --train: also every wheelset\'s force over one slab period '
+                             'at these speeds, km/h (e.g. 40,80,120)')
+    parser.add_argument('--table', metavar='FILE',
+                        help='with --train: the train table file to use (built there when '
+                             'missing; default: the cache, as fst-precompute --train)')
     parser.add_argument('--no-progress', action='store_true')
     opts = parser.parse_args(args)
+    if opts.train is not None:
+        from fst_ros.cli.train_dmf import run_train
+        return run_train(opts)
+    for flag, value in (('--periods-at', opts.periods_at), ('--table', opts.table)):
+        if value is not None:
+            print(f'fst-dmf: {flag} needs --train', file=sys.stderr)
+            return 2
+    opts.max_kmh = 300.0 if opts.max_kmh is None else opts.max_kmh
+    opts.zeta = [0.1, 0.5] if opts.zeta is None else opts.zeta
     try:
         track, vehicle = load_track_vehicle(opts.track, opts.vehicle)
         zetas = [vehicle.replace(zeta=z).zeta for z in opts.zeta]
