@@ -9,8 +9,8 @@ shared with ``fst-precompute --train``, or ``--table FILE``) on the grid 0..--ma
   (estimated force truncation error / largest static load), isolated_dmf_max, isolated_dmf_min
   (the isolated-wheelset estimate: the equivalent half vehicle on the same track);
 - ``dmf_train_vs_speed.png``: one curve pair per wheelset, the isolated estimate, and a marker
-  where n v / L meets a natural frequency of the car (body, bogie modes on held wheelsets) or
-  of the wheelset on the track (n <= 4);
+  where n v / L meets a natural frequency of the car (body, bogie modes on held wheelsets), of
+  the wheelset on the track, or of the isolated estimate's own sprung mass (n <= 4);
 - with ``--periods-at 40,80,120``: ``train_force_over_period.csv`` (speed_kmh, wheelset,
   phase_m: slab phase of wheelset 1, wheelset_phase_m: its own, force_N, force_over_static)
   and ``train_force_over_period.png`` (one panel per speed, one line per wheelset).
@@ -34,7 +34,7 @@ from fst_ros.vehicle.train_table import get_or_build_train_table
 
 PROG = 'fst-dmf'
 LINESTYLES = {'body bounce': '-', 'body pitch': '--', 'bogie bounce': '-.', 'bogie pitch': ':',
-              'on track': (0, (1, 3))}
+              'on track': (0, (1, 3)), 'isolated sprung mass': (0, (5, 2, 1, 2))}
 
 
 def load_train(path):
@@ -84,9 +84,10 @@ def dmf_figure(path, res, resonances, track, train):
         x = speed * 3.6
         level = (level + 1) % 3 if x - last < 0.025 * (v[-1] - v[0]) else 0
         last = x
-        ax.axvline(x, color='0.6', lw=0.7, ls=LINESTYLES.get(label, '-'))
+        grey = '0.75' if label.startswith('isolated') else '0.55'    # the estimate's own
+        ax.axvline(x, color=grey, lw=0.7, ls=LINESTYLES.get(label, '-'))
         ax.text(x, 1.0 - 0.3 * level, f' {label} {f:.2f} Hz/{n}', rotation=90, va='top',
-                ha='right', fontsize=6, color='0.35', transform=ax.get_xaxis_transform())
+                ha='right', fontsize=6, color=grey, transform=ax.get_xaxis_transform())
     ax.set(xlabel='speed [km/h]', ylabel='contact force / static wheelset load',
            title=f'DMF of every wheelset: {train.n_cars} car(s), L={track.L:g} m, '
                  f'S={res["S"]}; markers: n v/L = f (n <= 4)')

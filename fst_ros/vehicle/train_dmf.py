@@ -212,20 +212,24 @@ def car_modes(train):
 
 
 def track_modes(track, train, *, f_max_hz=60.0):
-    """Natural frequencies (Hz) of the wheelset on the track, labelled 'on track'.
+    """Natural frequencies (Hz) of the isolated-wheelset estimate on the track, labelled.
 
-    The peaks of the contact-force transfer of the isolated-wheelset estimate on the track at
-    mid-slab (:func:`fst_ros.vehicle.dmf.vehicle_track_resonances`) above its own sprung-mass
-    frequency on held wheelsets (that mode stands for the car's, :func:`car_modes`).
+    The peaks of its contact-force transfer on the track at mid-slab
+    (:func:`fst_ros.vehicle.dmf.vehicle_track_resonances`): above its sprung-mass frequency on
+    held wheelsets 'on track' (the wheelset on the track: modes of the train too), at or below
+    it 'isolated sprung mass' (the estimate's own sprung mass on the primary suspension,
+    which stands in for the car's body and bogies, :func:`car_modes`: its resonances are the
+    estimate's, not the train's).
     """
     half = isolated_half_vehicle(train)
     f_sprung = math.sqrt(half.ku / half.M1) / (2.0 * math.pi)
-    return [(f, 'on track') for f in vehicle_track_resonances(track, half, f_max_hz=f_max_hz)
-            if f > f_sprung]
+    return [(f, 'on track' if f > f_sprung else 'isolated sprung mass')
+            for f in vehicle_track_resonances(track, half, f_max_hz=f_max_hz)]
 
 
 def train_resonances(track, train, v_max, *, n_max=4):
-    """Speeds (m/s) up to v_max where n v / L meets a car or wheelset-on-track frequency.
+    """Speeds (m/s) up to v_max where n v / L meets a natural frequency of :func:`car_modes`
+    or :func:`track_modes`.
 
     Returns
     -------

@@ -91,7 +91,12 @@ def test_car_modes_are_named_and_merged(car, track):
     three = car_modes(car.replace(n_cars=3))          # identical cars: the same four lines
     assert [lab for _, lab in three] == [lab for _, lab in modes]
     assert np.allclose([f for f, _ in three], [f for f, _ in modes], rtol=1e-9)
-    on_track = track_modes(track, car)
-    assert on_track and all(label == 'on track' and f > 10 for f, label in on_track)
+    labels = {}
+    for f, label in track_modes(track, car):
+        labels.setdefault(label, []).append(f)
+    half = car.equivalent_half_vehicle()           # 9500 kg on 2.4 MN/m: 2.53 Hz held
+    assert set(labels) == {'on track', 'isolated sprung mass'}
+    assert labels['isolated sprung mass'] == [pytest.approx(2.35, abs=0.05)]
+    assert min(labels['on track']) > half.sprung_frequency() and max(labels['on track']) > 30
     for v, n, f, label in train_resonances(track, car, 120 / 3.6):
         assert v <= 120 / 3.6 and 1 <= n <= 4 and math.isclose(n * v / track.L, f)
