@@ -263,6 +263,9 @@ HS_REPLAY = ('fst-replay bags/high_speed_run --out out/hs --layout '
              'bags/layouts/high_speed_run.yaml -p table_max_speed_kmh:=320')
 PRECOMPUTE_TABLE = 'fst-precompute [--out FILE] [--max-kmh 120] [--S auto] [--tol 1e-4]'
 MAKE_BAGS = 'fst-make-bags --out bags'
+DMF_TRAIN = 'fst-dmf --train [FILE] --out DIR [--periods-at 40,80,120]'
+PRECOMPUTE_TRAIN = ('fst-precompute --train [FILE] [--out FILE] [--max-kmh 120] [--S auto] '
+                    '[--tol 1e-4]')
 
 REGISTRY = {
     # README, set-up
@@ -293,6 +296,10 @@ REGISTRY = {
     'fst-dmf --out DIR': Run(('test_dmf',), 'slow: 0-300 km/h, two damping ratios'),
     PRECOMPUTE_TABLE: Run(('test_precompute_with_every_documented_flag',), 'slow: a 0-120 '
                           'km/h table'),
+    DMF_TRAIN: Run(('test_dmf_train',), 'slow: loads the 0-120 km/h train table that '
+                   'test_precompute_train_with_every_documented_flag put in the cache'),
+    PRECOMPUTE_TRAIN: Run(('test_precompute_train_with_every_documented_flag',),
+                          'slow: a 0-120 km/h train table, --out FILE its cache path'),
     'fst-timedomain --speed 80 --out DIR': Run(('test_timedomain',)),
     'fst-bag info BAG': Run(('test_bag_info',)),
     'fst-bag recover BAG': Run(('test_bag_recover_truncated_bag',)),
@@ -311,6 +318,7 @@ REGISTRY = {
     'fst-precompute': Run(('test_precompute_into_the_cache',), 'slow when the cache is cold'),
     'fst-bag recover DIR': Run(('test_bag_recover_after_sigkill_of_a_recording_node',)),
     'fst-replay': Mention('`fst-replay` in a sentence; its command lines are entries'),
+    'fst-dmf --train': Same(DMF_TRAIN, 'the command named in a sentence'),
     'fst-make-bags': Run(('test_make_bags',), 'the default --out is bags'),
     # msg_docs
     'ros2 run fst_ros predictor': Run(('test_bare_node_name_and_topics',)),
@@ -587,6 +595,70 @@ def test_precompute_with_every_documented_flag(user_table):
     assert proc.stdout.strip().splitlines()[-1] == str(out) and out.is_file()
     log = proc.stdout + proc.stderr
     assert f'built {out}' in log and '121 speeds 0-120.0 km/h' in log
+
+
+TRAIN_FILE = REPO / 'config' / 'train_reference.yaml'
+
+
+def _train_words(key, out):
+    """The documented words, every [option] given: the word after --train is the train file,
+    the one after --out ``out`` (both placeholders of the precompute line are spelled FILE)."""
+    words = all_options(doc(key).argv)
+    for i, w in enumerate(words[:-1]):
+        if w == '--train':
+            words[i + 1] = str(TRAIN_FILE)
+        elif w == '--out':
+            words[i + 1] = str(out)
+    return words
+
+
+@pytest.fixture(scope='module')
+def train_table():
+    """`fst-precompute --train` with every documented flag; --out FILE is the cache path of
+    the default request, so `fst-dmf --train` then loads it instead of building it again."""
+    from fst_ros.track.params import TrackParams
+    from fst_ros.vehicle.params import TrainParams
+    from fst_ros.vehicle.table import speed_grid
+    from fst_ros.vehicle.train_table import cached_train_table_path
+    out = cached_train_table_path(TrackParams.reference(), TrainParams.from_yaml(TRAIN_FILE),
+                                  speed_grid(120 / 3.6, 1 / 3.6), 'auto', 1e-4)
+    words = _train_words(PRECOMPUTE_TRAIN, out)
+    proc = run(words, cwd=REPO, timeout=900)
+    return out, words, proc
+
+
+@pytest.mark.slow
+def test_precompute_train_with_every_documented_flag(train_table):
+    out, words, proc = train_table
+    assert words[1:] == ['--train', str(TRAIN_FILE), '--out', str(out), '--max-kmh', '120',
+                         '--S', 'auto', '--tol', '1e-4']
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    _no_traceback(proc.stderr)
+    assert proc.stdout.strip().splitlines()[-1] == str(out) and out.is_file()
+    assert '4 wheelset(s), 9 offsets, 121 speeds 0-120.0 km/h' in proc.stdout + proc.stderr
+
+
+@pytest.mark.slow
+def test_dmf_train(train_table, tmp_path):
+    table, _, _ = train_table
+    out = tmp_path / 'dmf_train'
+    words = _train_words(DMF_TRAIN, out)
+    assert words[1:] == ['--train', str(TRAIN_FILE), '--out', str(out), '--periods-at',
+                         '40,80,120']
+    proc = run(words, cwd=tmp_path, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    _no_traceback(proc.stderr)
+    assert f'loaded {table}' in proc.stdout + proc.stderr
+    rows = _csv(out / 'dmf_train_vs_speed.csv')
+    assert list(rows[0]) == ['speed_kmh', 'wheelset', 'dmf_max', 'dmf_min',
+                             'truncation_error_W', 'isolated_dmf_max', 'isolated_dmf_min']
+    assert len(rows) == 121 * 4
+    at120 = {r['wheelset']: (float(r['dmf_max']), float(r['dmf_min'])) for r in rows
+             if float(r['speed_kmh']) == 120}
+    assert at120['1'] == pytest.approx((1.00766, 0.99451), abs=2e-5)     # README
+    assert len(_csv(out / 'train_force_over_period.csv')) == 3 * 4 * 241
+    for name in ('dmf_train_vs_speed', 'train_force_over_period'):
+        assert (out / f'{name}.png').read_bytes()[:4] == b'\x89PNG'
 
 
 @pytest.mark.slow
@@ -965,6 +1037,9 @@ BAD_INPUT = [
     ('fst-precompute', ['--out', '{tmp}/not_a_dir/x.npz', '--max-kmh', '10', '--step-kmh',
                         '10', '--S', '2'], NOT_A_DIR,
      []),
+    ('fst-dmf', ['--train', '{tmp}/missing.yaml', '--out', '{tmp}/out'], 'missing.yaml', []),
+    ('fst-dmf', ['--train', '--periods-at', '-40', '--out', '{tmp}/out'], 'periods-at', []),
+    ('fst-precompute', ['--train', '{tmp}/missing.yaml'], 'missing.yaml', []),
     ('fst-timedomain', ['--speed', 'fast', '--out', '{tmp}/td'], '--speed', []),
     ('fst-timedomain', ['--speed', '-80', '--out', '{tmp}/td'], r'--speed .*-80 km/h', []),
     ('fst-timedomain', ['--speed', '80', '--duration', '0.01', '--elements-per-slab', '12',

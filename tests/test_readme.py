@@ -70,3 +70,14 @@ def test_every_module_the_docs_name_exists():
         else:
             missing.append(name)
     assert names and not missing, missing
+
+
+def test_python_api_examples_run(capsys):
+    """Every ```python block of the README runs as shown (the trains' public API)."""
+    text = (REPO / 'README.md').read_text()
+    blocks = re.findall(r'```python\n(.*?)```', text, flags=re.S)
+    assert blocks, 'the README shows the public Python API'
+    for code in blocks:
+        exec(compile(code, 'README.md', 'exec'), {})
+    out = capsys.readouterr().out
+    assert '[[1.00' in out       # the DMF of wheelset 1
