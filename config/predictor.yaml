@@ -5,6 +5,8 @@ fst_predictor:
   ros__parameters:
     track_file: ""               # track YAML; empty = config/track_reference.yaml
     vehicle_file: ""             # vehicle YAML; empty = config/vehicle_reference.yaml
+    train_file: ""               # train YAML (train: section); empty = the half vehicle above
+    position_reference: leading_wheelset  # position = chainage of wheelset 1 | car_centre
     layout_file: ""              # floating-slab sections YAML; empty = floating slab everywhere
     joint_chainage_m: 0.0        # [m] chainage of a slab joint (when no layout file)
     track_frame: track           # frame_id of inputs and outputs (x = chainage, z up)

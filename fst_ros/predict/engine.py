@@ -5,6 +5,24 @@ Both the live node (:mod:`fst_ros.ros.predictor`) and the offline replay
 they produce the same outputs. Times are integer nanoseconds: ``stamp`` is the message's
 header stamp, ``recv`` the receive time on the node's clock (sim time under use_sim_time,
 the bag's log time in replay).
+
+**Trains.** With a :class:`~fst_ros.vehicle.train_table.TrainTable` the engine predicts every
+wheelset with the :class:`~fst_ros.vehicle.train_online.TrainOnlineSolver`; the position input
+is the chainage of wheelset 1, or of the centre of car 1 (``position_reference``
+``car_centre``: wheelset 1 = position - car_centre_offset). :class:`Output` keeps wheelset 1
+in its single-wheel fields and carries every wheelset in :attr:`Output.wheelsets`, numbered
+as the vehicle (wheelset 1 is the front one in travel towards increasing chainage, and stays
+wheelset 1 in reverse travel). Across sections of the layout:
+
+* a wheelset outside every floating-slab section gets its static load and a NaN rail
+  displacement (as the single wheel off slab);
+* the coupled train is solved on one periodic floating-slab track: the *reference section*,
+  the section holding most wheelsets (a tie goes to the one of the wheelset nearest the front
+  in the direction of travel), whose joint sets the slab phase of every wheelset. A wheelset
+  on another section whose joints are not in phase with it (joint difference not a multiple
+  of the slab length) is predicted with the reference section's phase: counted as
+  ``mixed_joints`` and a WARN while it lasts (a section change under the train);
+* with no wheelset on floating slab the solver is not called (every wheelset static).
 """
 from __future__ import annotations
 
@@ -19,9 +37,25 @@ from fst_ros.msgs.topics import TRACK_FRAME
 from fst_ros.predict.monitor import ACCEPT, BAD, OLD, REANCHOR, InputMonitor
 from fst_ros.track.layout import TrackLayout
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
+from fst_ros.vehicle.train_online import TrainOnlineSolver
+from fst_ros.vehicle.train_table import TrainTable
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 NS = 1_000_000_000
+
+
+@dataclass
+class Wheelsets:
+    """Every wheelset of one train prediction, numbered as the vehicle (index j = wheelset j+1)."""
+
+    names: tuple                 #: 'wheelset_1', ...
+    chainages: np.ndarray        #: chainage of each wheelset, m
+    forces: np.ndarray           #: contact force, N, compressive + (static load off slab)
+    rail_displacements: np.ndarray   #: m, downward + (NaN off slab)
+    min_forces: np.ndarray       #: minimum force over the slab period, N (NaN off slab)
+    static_loads: np.ndarray     #: N
+    sections: tuple              #: section name of each wheelset, '' outside floating slab
+    reference_section: str = ''  #: the section whose joint set the slab phase ('' = none)
 
 
 @dataclass
@@ -37,6 +71,8 @@ class Output:
     flags: int                   #: online solver Flags
     section: str                 #: floating-slab section name, '' outside
     quasi_steady_error: float = 0.0   #: estimated error of the steady-state assumption, x W
+    #: a train: every wheelset (the fields above are wheelset 1's); None for the half vehicle
+    wheelsets: Wheelsets | None = None
 
 
 @dataclass
@@ -50,6 +86,8 @@ class EngineConfig:
     max_abs_chainage_m: float = 1e9      #: |chainage| beyond this is an invalid sample
     reanchor_after: int = 5              #: agreeing bad stamps that re-anchor an input
     loss_warn_fraction: float = 0.01     #: suspected loss (per window) that sets WARN
+    #: a train's position input: 'leading_wheelset' (wheelset 1) or 'car_centre' (car 1)
+    position_reference: str = 'leading_wheelset'
     layout: TrackLayout = field(default_factory=TrackLayout.everywhere)
     solver: SolverConfig = field(default_factory=SolverConfig)
 
@@ -61,6 +99,7 @@ def engine_config(params):
     return EngineConfig(
         track_frame=params['track_frame'], stale_timeout_s=params['stale_timeout_s'],
         max_position_jump_m=params['max_position_jump_m'], layout=layout,
+        position_reference=params.get('position_reference', 'leading_wheelset'),
         solver=SolverConfig(speed_tol=params['speed_tol_mps'],
                             quasi_steady_tol=params['quasi_steady_tol'] or math.inf))
 
@@ -72,8 +111,18 @@ class PredictorEngine:
         self.table = table
         self.table_path = str(table_path)
         self.config = config or EngineConfig()
-        self.solver = OnlineSolver(table, self.config.solver)
-        self.weight = table.vehicle.weight
+        self.train = isinstance(table, TrainTable)
+        if self.train:
+            self.solver = TrainOnlineSolver(table, self.config.solver)
+            self.model = table.model
+            self.static_loads = self.model.static_loads.astype(float)
+            self.weight = float(self.static_loads[0])
+            zeros = np.zeros(self.model.n_wheelsets, dtype=int)
+            self.ws_totals = {k: zeros.copy() for k in ('loss_of_contact', 'off_slab')}
+            self.ws_window = {k: zeros.copy() for k in self.ws_totals}
+        else:
+            self.solver = OnlineSolver(table, self.config.solver)
+            self.weight = table.vehicle.weight
         monitor = dict(tolerance_s=self.config.stale_timeout_s,
                        reanchor_after=self.config.reanchor_after)
         self.speed_in = InputMonitor('speed', **monitor)
@@ -87,6 +136,8 @@ class PredictorEngine:
         self.totals = dict(outputs=0, no_speed=0, stale_speed=0, jumps=0, backwards=0,
                            clamped=0, loss_of_contact=0, reversed=0, off_slab=0,
                            not_quasi_steady=0, absurd=0, clock_resets=0)
+        if self.train:
+            self.totals['mixed_joints'] = 0
         self.window = dict.fromkeys(self.totals, 0)
         self.last_output = None
         self.last_clock_jump_s = 0.0
@@ -230,7 +281,17 @@ class PredictorEngine:
         elif speed * dx < 0.0 and abs(dx) > self.config.backwards_tolerance_m:
             self._count('backwards')
 
+    def _count_flags(self, flags):
+        for flag, key in ((Flags.SPEED_CLAMPED, 'clamped'),
+                          (Flags.LOSS_OF_CONTACT, 'loss_of_contact'),
+                          (Flags.REVERSED, 'reversed'),
+                          (Flags.NOT_QUASI_STEADY, 'not_quasi_steady')):
+            if flags & flag:
+                self._count(key)
+
     def _predict(self, stamp, chainage, speed, in_order):
+        if self.train:
+            return self._predict_train(stamp, chainage, speed, in_order)
         section = self.config.layout.locate(chainage)
         t = stamp / NS if in_order else None
         if section is None:
@@ -240,14 +301,67 @@ class PredictorEngine:
         else:
             pred = self.solver.update(speed, chainage - section.joint_m, t)
             flags = pred.flags
-            for flag, key in ((Flags.SPEED_CLAMPED, 'clamped'),
-                              (Flags.LOSS_OF_CONTACT, 'loss_of_contact'),
-                              (Flags.REVERSED, 'reversed'),
-                              (Flags.NOT_QUASI_STEADY, 'not_quasi_steady')):
-                if flags & flag:
-                    self._count(key)
+            self._count_flags(flags)
             out = Output(stamp, chainage, speed, pred.force, pred.rail_displacement,
                          pred.phase, int(flags), section.name, pred.quasi_steady_error)
+        self._count('outputs')
+        self.last_output = out
+        return out
+
+    def wheelset_chainages(self, position):
+        """Chainage (m) of every wheelset for a position input (see position_reference)."""
+        first = position - (self.model.car_centre_offset
+                            if self.config.position_reference == 'car_centre' else 0.0)
+        return first + self.model.offsets
+
+    def reference_section(self, sections, speed):
+        """The section setting the slab phase: the one holding most wheelsets, a tie going to
+        the one nearest the front in the direction of travel; None if all are off slab."""
+        counts = {}
+        for sec in sections:
+            if sec is not None:
+                counts[sec] = counts.get(sec, 0) + 1
+        order = sections if speed >= 0.0 else sections[::-1]
+        best = None
+        for sec in order:
+            if sec is not None and (best is None or counts[sec] > counts[best]):
+                best = sec
+        return best
+
+    def _predict_train(self, stamp, chainage, speed, in_order):
+        xs = self.wheelset_chainages(chainage)
+        secs = [self.config.layout.locate(float(x)) for x in xs]
+        on = np.array([sec is not None for sec in secs])
+        ref = self.reference_section(secs, speed)
+        W, nan = self.static_loads, np.full(xs.size, math.nan)
+        if ref is None:
+            forces, rails, mins, phase, flags, qs = W.copy(), nan, nan, math.nan, 0, 0.0
+        else:
+            t = stamp / NS if in_order else None
+            pred = self.solver.update(speed, float(xs[0]) - ref.joint_m, t)
+            forces = np.where(on, pred.forces, W)
+            rails = np.where(on, pred.rail_displacements, math.nan)
+            mins = np.where(on, pred.min_forces, math.nan)
+            loss = on & (pred.min_forces <= 0.0)
+            flags = (int(pred.flags) & ~int(Flags.LOSS_OF_CONTACT)) | \
+                (int(Flags.LOSS_OF_CONTACT) if loss.any() else 0)
+            phase, qs = pred.phase, pred.quasi_steady_error
+            self._count_flags(flags)
+            self.ws_window['loss_of_contact'] += loss
+            self.ws_totals['loss_of_contact'] += loss
+            L = self.table.track.L
+            if any(sec is not None and abs((sec.joint_m - ref.joint_m + 0.5 * L) % L - 0.5 * L)
+                   > 1e-6 for sec in secs):
+                self._count('mixed_joints')
+        if not on.all():
+            self._count('off_slab')
+        self.ws_window['off_slab'] += ~on
+        self.ws_totals['off_slab'] += ~on
+        names = tuple(sec.name if sec is not None else '' for sec in secs)
+        ws = Wheelsets(self.model.names, xs, forces, rails, mins, W, names,
+                       ref.name if ref is not None else '')
+        out = Output(stamp, float(xs[0]), speed, float(forces[0]), float(rails[0]), phase,
+                     int(flags), names[0], qs, ws)
         self._count('outputs')
         self.last_output = out
         return out
@@ -259,8 +373,12 @@ class PredictorEngine:
 
     def diagnostics(self, now):
         """Statuses (name, level, message, [(key, value), ...]) for /diagnostics at now (ns)."""
-        statuses = [self._input_status(now), self._prediction_status(),
-                    self._table_status(), self._performance_status()]
+        statuses = [self._input_status(now), self._prediction_status()]
+        if self.train:
+            statuses += [self._wheelset_status(j) for j in range(self.model.n_wheelsets)]
+            for counts in self.ws_window.values():
+                counts[:] = 0
+        statuses += [self._table_status(), self._performance_status()]
         self.speed_in.new_window(now)
         self.position_in.new_window(now)
         self.window = dict.fromkeys(self.totals, 0)
@@ -342,9 +460,16 @@ class PredictorEngine:
             level = max(level, WARN)
             notes.append('accelerating or braking too fast for the quasi-steady prediction '
                          f'(estimated error above {self.config.solver.quasi_steady_tol:g} W)')
-        if w['off_slab']:
+        if w['off_slab'] and self.train:
+            notes.append('wheelset(s) outside floating-slab sections: their static load '
+                         'published, no rail displacement')
+        elif w['off_slab']:
             notes.append('outside floating-slab sections: static wheel load published, no '
                          'rail displacement')
+        if w.get('mixed_joints'):
+            level = max(level, WARN)
+            notes.append('wheelsets on sections with slab joints out of phase: predicted with '
+                         'the slab phase of the section holding most wheelsets')
         if w['absurd']:
             level = max(level, ERROR)
             notes.append(f'{w["absurd"]} absurd speed(s) rejected')
@@ -362,8 +487,39 @@ class PredictorEngine:
         values += [(k, str(self.totals[k])) for k in ('clamped', 'loss_of_contact',
                                                        'off_slab', 'not_quasi_steady',
                                                        'absurd')]
+        if self.train:
+            ref = out.wheelsets.reference_section if out is not None else ''
+            values += [('mixed_joints', str(self.totals['mixed_joints'])),
+                       ('wheelsets', str(self.model.n_wheelsets)),
+                       ('reference_section', ref or 'none')]
         return ('fst_ros predictor: prediction', level, '; '.join(notes) or 'prediction OK',
                 values)
+
+    def _wheelset_status(self, j):
+        """Status of wheelset j + 1 of a train: its force, DMF against its own static load,
+        minimum force over the slab, loss of contact (ERROR), rail displacement, section."""
+        out, W = self.last_output, float(self.static_loads[j])
+        level, notes = OK, []
+        if self.ws_window['loss_of_contact'][j]:
+            level = ERROR
+            notes.append('predicted loss of contact (minimum force over the slab <= 0): the '
+                         'linear contact model is invalid there')
+        if self.ws_window['off_slab'][j]:
+            notes.append('outside floating-slab sections: static load published, no rail '
+                         'displacement')
+        values = [('static_load_N', f'{W:.1f}')]
+        if out is not None:
+            ws = out.wheelsets
+            values += [('chainage_m', f'{ws.chainages[j]:.3f}'),
+                       ('contact_force_N', f'{ws.forces[j]:.1f}'),
+                       ('dmf', f'{ws.forces[j] / W:.5f}'),
+                       ('min_force_N', f'{ws.min_forces[j]:.1f}'),
+                       ('rail_displacement_mm', f'{ws.rail_displacements[j] * 1e3:.4f}'),
+                       ('section', ws.sections[j] or 'none (not floating slab)')]
+        values += [(k, str(int(self.ws_totals[k][j]))) for k in ('loss_of_contact',
+                                                                 'off_slab')]
+        return (f'fst_ros predictor: wheelset {j + 1}', level,
+                '; '.join(notes) or 'wheelset OK', values)
 
     def _table_status(self):
         if getattr(self, '_table_status_cache', None) is None:   # static: build it once
@@ -378,6 +534,9 @@ class PredictorEngine:
                   ('truncation_error_W', f'{t.truncation_errors.max():.2e}'),
                   ('interpolation_error_W', f'{t.interpolation_error:.2e}'),
                   ('track_digest', t.track.digest()), ('vehicle_digest', t.vehicle.digest())]
+        if self.train:
+            values += [('kind', 'train'), ('wheelsets', str(t.n_wheelsets)),
+                       ('offsets_m', ' '.join(f'{d:g}' for d in t.model.offsets))]
         return ('fst_ros predictor: table', OK, t.describe(), values)
 
     def _performance_status(self):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from fst_ros.paramset import ParameterError, config_path, read_yaml
 from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.params import VehicleParams, load_track_vehicle
+from fst_ros.vehicle.params import TrainParams, VehicleParams, load_track_vehicle
 
 NODE_NAME = 'fst_predictor'
 
@@ -33,6 +33,11 @@ class NodeParam:
 _SPEC = [
     ('track_file', '', 'track parameter YAML; empty = config/track_reference.yaml'),
     ('vehicle_file', '', 'vehicle parameter YAML; empty = config/vehicle_reference.yaml'),
+    ('train_file', '', 'train parameter YAML (train: section); empty = no train, the half '
+     'vehicle of vehicle_file'),
+    ('position_reference', '', 'what the position input locates: leading_wheelset = the '
+     'chainage of wheelset 1, car_centre = the centre of car 1', None, None,
+     ('leading_wheelset', 'car_centre')),
     ('layout_file', '', 'floating-slab sections YAML; empty = floating slab everywhere'),
     ('joint_chainage_m', 'm', 'chainage of one slab joint (used without a layout file)',
      -1e9, 1e9),
@@ -88,9 +93,10 @@ def node_parameters():
 
 
 def physical_parameters(track, vehicle):
-    """track.* and vehicle.* rows (name, value, unit, description) for ROS parameters."""
+    """track.* and vehicle.* (or, for a TrainParams ``vehicle``, train.*) rows (name, value,
+    unit, description) for ROS parameters."""
     rows = []
-    for prefix, params in (('track', track), ('vehicle', vehicle)):
+    for prefix, params in (('track', track), (_prefix(vehicle), vehicle)):
         for name, unit, doc, _lo, _hi, optional in type(params).describe():
             value = getattr(params, name)
             if optional and value is None:
@@ -100,8 +106,14 @@ def physical_parameters(track, vehicle):
     return rows
 
 
+def _prefix(vehicle):
+    """'train' for a TrainParams, 'vehicle' for the half vehicle."""
+    return 'train' if isinstance(vehicle, TrainParams) else 'vehicle'
+
+
 def _split_physical(values):
-    """({field: value} of track.*, of vehicle.*) from ROS parameter values (kH 0 = unset)."""
+    """({field: value} of track.*, of vehicle.* or train.*) from ROS parameter values (kH 0 =
+    unset)."""
     tr, ve = {}, {}
     for key, value in values.items():
         prefix, name = key.split('.', 1)
@@ -112,7 +124,8 @@ def _split_physical(values):
 
 
 def apply_overrides(track, vehicle, values):
-    """Track/vehicle with ``{'track.EI1': ..., 'vehicle.kH': ...}`` applied (validated)."""
+    """Track/vehicle (or train) with ``{'track.EI1': ..., 'vehicle.kH': ...}`` (or
+    ``'train.n_cars'``) applied (validated)."""
     tr, ve = _split_physical(values)
     return track.replace(**tr) if tr else track, vehicle.replace(**ve) if ve else vehicle
 
@@ -254,7 +267,9 @@ def validate_parameters(requested, *, create_dirs=True):
     dict
         Every node parameter (config/predictor.yaml defaults, then ``requested``) and every
         ``track.*`` / ``vehicle.*`` parameter (the values of ``track_file`` /
-        ``vehicle_file``, then ``requested``), each of its declared type.
+        ``vehicle_file``, then ``requested``), each of its declared type; with a
+        ``train_file``, ``train.*`` (that file's values, then ``requested``) instead of
+        ``vehicle.*``.
 
     Raises
     ------
@@ -266,10 +281,19 @@ def validate_parameters(requested, *, create_dirs=True):
     node = {r.name: r for r in rows}
     physical = {name for name, *_ in physical_parameters(TrackParams.reference(),
                                                          VehicleParams.reference())}
+    physical |= {name for name, *_ in physical_parameters(TrackParams.reference(),
+                                                          TrainParams.reference())}
     _unknown(requested, sorted(set(node) | physical))
     values = {r.name: _typed(r, requested.get(r.name, r.default)) for r in rows}
     track, vehicle = load_track_vehicle(values['track_file'], values['vehicle_file'])
-    phys = {k: v for k, v in requested.items() if k in physical}
+    if values['train_file']:
+        try:
+            vehicle = TrainParams.from_yaml(values['train_file'])
+        except ParameterError as exc:
+            raise ParameterError(f'train_file {exc}') from None
+    _check_vehicle_kind(requested, vehicle)
+    known = {name for name, *_ in physical_parameters(track, vehicle)}
+    phys = {k: v for k, v in requested.items() if k in known}
     for key, value in phys.items():           # one at a time: the error names the parameter
         if isinstance(value, bool):
             raise ParameterError(f'parameter {key} must be a number, got {value!r}')
@@ -278,25 +302,64 @@ def validate_parameters(requested, *, create_dirs=True):
         except ParameterError as exc:
             owner = type(track if key.startswith('track.') else vehicle).__name__
             msg = str(exc).removeprefix(f'{owner}.{key.split(".", 1)[1]} ')
+            if key.startswith('train.') and msg == str(exc):     # a check across fields
+                msg = f'gives an invalid train: {msg.removeprefix(f"{owner}: ")}'
             raise ParameterError(f'parameter {key} {msg}') from None
-    track, vehicle = apply_overrides(track, vehicle, phys)
+    try:
+        track, vehicle = apply_overrides(track, vehicle, phys)
+    except ParameterError as exc:              # valid one by one, not together
+        raise ParameterError(f'parameters {", ".join(sorted(phys))}: {exc}') from None
     values.update({name: value for name, value, _u, _d in physical_parameters(track, vehicle)})
     if values['record_bag'] and create_dirs:
         check_output_directory(values['record_bag'], 'record_bag')
     return values
 
 
+def _check_vehicle_kind(requested, vehicle):
+    """Refuse vehicle.* overrides with a train and train.* ones without (they would be
+    silently ignored)."""
+    train = isinstance(vehicle, TrainParams)
+    wrong = sorted(k for k in requested if k.startswith('vehicle.' if train else 'train.'))
+    if wrong and train:
+        raise ParameterError(f'parameter {wrong[0]} applies to the half vehicle (train_file '
+                             f'empty); with train_file set, use the train.* parameters')
+    if wrong:
+        raise ParameterError(f'parameter {wrong[0]} needs a train: set train_file (e.g. '
+                             f'config/train_reference.yaml)')
+
+
 def physical(values):
-    """(TrackParams, VehicleParams) of validated parameter values (see validate_parameters,
-    which holds every track.* and vehicle.* field: no file is read again)."""
+    """(TrackParams, VehicleParams or TrainParams) of validated parameter values (see
+    validate_parameters, which holds every track.* and vehicle.* field, or train.* with a
+    train_file: no file is read again)."""
+    train = any(k.startswith('train.') for k in values)
+    prefix = 'train' if train else 'vehicle'
     tr, ve = _split_physical({k: v for k, v in values.items()
-                              if k.startswith(('track.', 'vehicle.'))})
+                              if k.startswith(('track.', f'{prefix}.'))})
+    kind = TrainParams if train else VehicleParams
     return (TrackParams.from_dict(tr, source='track.* parameters'),
-            VehicleParams.from_dict(ve, source='vehicle.* parameters'))
+            kind.from_dict(ve, source=f'{prefix}.* parameters'))
+
+
+def is_train(vehicle):
+    """True for a train (TrainParams), False for the half vehicle."""
+    return isinstance(vehicle, TrainParams)
+
+
+def _table_kind(path):
+    """The ``kind`` recorded in a table file's header ('' if none or unreadable: the loader
+    says why)."""
+    import json
+    import numpy as np
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return json.loads(str(z['header'])).get('kind', '')
+    except Exception:             # noqa: BLE001 - any failure is reported by the loader
+        return ''
 
 
 def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
-    """(HarmonicTable, path) for the node parameters.
+    """(HarmonicTable, path) for the node parameters; (TrainTable, path) for a train.
 
     Policy (msg_docs/parameters.md): an explicit ``table_file`` is used as it is or refused
     (ParameterError: missing, unreadable, corrupt, or built for other parameters), and never
@@ -307,26 +370,37 @@ def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
     """
     from fst_ros.vehicle.cache import get_or_build
     from fst_ros.vehicle.table import HarmonicTable, TableError, speed_grid
+    from fst_ros.vehicle.train_table import KIND, TrainTable, get_or_build_train_table
+    train = is_train(vehicle)
     if params.get('table_file'):
         path = params['table_file']
         try:
-            table = HarmonicTable.load(path, track=track, vehicle=vehicle)
+            if train:
+                table = TrainTable.load(path, track=track, vehicle=vehicle)
+            elif _table_kind(path) == KIND:
+                raise TableError(f'{path}: a train table, but train_file is empty (set '
+                                 f'train_file to the train it was built for, or use a '
+                                 f'single-wheel table)')
+            else:
+                table = HarmonicTable.load(path, track=track, vehicle=vehicle)
         except TableError as exc:
             msg = str(exc).removeprefix(f'{path}: ').split('; rebuild')[0]
-            raise ParameterError(f'table_file {path}: {msg}; build it with fst-precompute '
-                                 f'--out {path}, or leave table_file empty to use the cache') \
-                from None
+            how = ('build it with fst_ros.vehicle.train_table.get_or_build_train_table(..., '
+                   f'path={path!r})' if train else f'build it with fst-precompute --out {path}')
+            raise ParameterError(f'table_file {path}: {msg}; {how}, or leave table_file '
+                                 f'empty to use the cache') from None
         log(f'loaded {path}: {table.describe()}')
         return table, str(path)
     speeds = speed_grid(params['table_max_speed_kmh'] / 3.6, params['table_step_kmh'] / 3.6)
-    table, path = get_or_build(track, vehicle, speeds, S=params['table_harmonics'] or 'auto',
-                               tol=params['table_tolerance'],
-                               workers=params['table_workers'] or None, progress=progress,
-                               log=log)
+    build = get_or_build_train_table if train else get_or_build
+    table, path = build(track, vehicle, speeds, S=params['table_harmonics'] or 'auto',
+                        tol=params['table_tolerance'], workers=params['table_workers'] or None,
+                        progress=progress, log=log)
     return table, str(path)
 
 
-__all__ = ['NODE_NAME', 'NodeParam', 'RCLPY_PARAMETERS', 'TrackParams', 'VehicleParams',
-           'apply_overrides', 'check_output_directory', 'load_table', 'node_defaults',
+__all__ = ['NODE_NAME', 'NodeParam', 'RCLPY_PARAMETERS', 'TrackParams', 'TrainParams',
+           'VehicleParams', 'apply_overrides', 'check_output_directory', 'is_train',
+           'load_table', 'node_defaults',
            'node_parameters', 'physical', 'physical_parameters', 'read_params_file',
            'resolve_parameters', 'validate_parameters']
