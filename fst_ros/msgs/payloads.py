@@ -21,6 +21,21 @@ def output_payloads(out, frame_id):
             cdr.point_stamped(out.stamp, frame_id, (float(out.chainage), 0.0, z)))
 
 
+def wheelset_payloads(out, frame_id):
+    """[(WrenchStamped, PointStamped) serialized] of every wheelset of a train prediction
+    (``out.wheelsets``), wheelset 1 first: the same conventions as :func:`output_payloads`,
+    with x = that wheelset's chainage; [] for the half vehicle."""
+    ws = out.wheelsets
+    if ws is None:
+        return []
+    pairs = []
+    for x, f, y in zip(ws.chainages, ws.forces, ws.rail_displacements):
+        z = -float(y) if math.isfinite(y) else math.nan
+        pairs.append((cdr.wrench_stamped(out.stamp, frame_id, (0.0, 0.0, -float(f))),
+                      cdr.point_stamped(out.stamp, frame_id, (float(x), 0.0, z))))
+    return pairs
+
+
 def diagnostics_payload(statuses, now_ns, hardware_id):
     """Serialized DiagnosticArray (bytes) of engine statuses, deterministic (zero padding)."""
     return cdr.diagnostic_array(now_ns, '', [(level, name, message, hardware_id, values)

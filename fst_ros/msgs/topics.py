@@ -114,6 +114,20 @@ TOPICS = {
 }
 INPUT_MODES = ('separate', 'odometry')
 
+#: the per-wheelset outputs of a train (``train_file`` set), ``<j>`` = wheelset number 1..n
+#: (msg_docs/wheelsets.md); ``contact_force`` and ``rail_displacement`` stay wheelset 1's
+WHEELSET_TOPICS = {
+    'force': Topic('wheelset_<j>/contact_force', FORCE_TYPE, 'out'),
+    'displacement': Topic('wheelset_<j>/rail_displacement', DISPLACEMENT_TYPE, 'out'),
+}
+
+
+def wheelset_topics(n):
+    """``{'wheelset_<j>/<role>': Topic}`` of wheelsets 1..n (role 'force' or
+    'displacement'), in publication order: wheelset 1 force, wheelset 1 displacement, ..."""
+    return {f'wheelset_{j}/{role}': Topic(t.name.replace('<j>', str(j)), t.type, t.direction)
+            for j in range(1, n + 1) for role, t in WHEELSET_TOPICS.items()}
+
 
 def input_topics(mode):
     """``{role: Topic}`` of the inputs subscribed in ``input_mode`` ``mode``."""

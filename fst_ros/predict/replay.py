@@ -6,7 +6,8 @@ have received them, with the bag's receive times as the node clock) into the sam
 fast as the machine allows, with a progress bar. The output bag (rosbag2 MCAP) holds the
 input topics as recorded (with their recorded offered QoS and type hash),
 ``/contact_force`` and ``/rail_displacement`` (the bytes the node would publish, logged at
-the input's receive time) and ``/diagnostics`` every ``diagnostics_period_s`` of bag time;
+the input's receive time; with a ``train_file`` also ``/wheelset_<j>/contact_force`` and
+``/wheelset_<j>/rail_displacement`` of every wheelset) and ``/diagnostics`` every ``diagnostics_period_s`` of bag time;
 the outputs carry the QoS the node publishes with and the installed type's hash. A summary
 (JSON + text) and a PNG plot against chainage are written next to it.
 
@@ -58,6 +59,15 @@ class ReplayResult:
     weight: float = math.nan
     seconds: float = math.nan                       #: wall time of the loop and the bag's finish
     bag_seconds: float = math.nan                   #: recorded duration of the inputs
+    #: a train: wheelset names and static loads (N), and per output one array (n_w,) each
+    #: of the wheelsets' forces (N), rail displacements (m, NaN off slab), chainages (m)
+    #: and a tuple of their section names; empty for the half vehicle
+    wheelset_names: tuple = ()
+    static_loads: list = field(default_factory=list)
+    wheelset_force: list = field(default_factory=list)
+    wheelset_rail: list = field(default_factory=list)
+    wheelset_chainage: list = field(default_factory=list)
+    wheelset_section: list = field(default_factory=list)
 
     def arrays(self):
         """The prediction lists as numpy arrays (dict)."""
@@ -90,7 +100,16 @@ def replay(bag, out, params, *, progress=None, log=print):
     check_output_directory(out, 'output bag')
     table, table_path = load_table(params, track, vehicle, log=log, warn=log)
     engine = PredictorEngine(table, config, table_path=table_path)
-    result = ReplayResult(weight=vehicle.weight, warnings=list(reader.warnings))
+    result = ReplayResult(weight=engine.weight, warnings=list(reader.warnings))
+    outputs = dict(OUTPUTS)
+    if engine.train:
+        result.wheelset_names = table.model.names
+        result.static_loads = table.model.static_loads.tolist()
+        per = msg_topics.wheelset_topics(table.n_wheelsets)
+        outputs.update({t.absolute: t.type for t in per.values()})
+        wheelset_topics = [(per[f'wheelset_{j}/force'].absolute,
+                            per[f'wheelset_{j}/displacement'].absolute)
+                           for j in range(1, table.n_wheelsets + 1)]
     frame = params['track_frame']
     period = int(params['diagnostics_period_s'] * 1e9)
     total = sum(topics[t].message_count for t in wanted)
@@ -105,7 +124,7 @@ def replay(bag, out, params, *, progress=None, log=print):
                 type_hash = ''
             writer.add_topic(name, wanted[name][1], topics[name].offered_qos_profiles,
                              type_hash)
-        for name, typ in OUTPUTS.items():
+        for name, typ in outputs.items():
             writer.add_topic(name, typ, msg_topics.as_offered(msg_topics.OUTPUT_QOS),
                              type_description_hash(typ))
         next_diag = None
@@ -127,6 +146,10 @@ def replay(bag, out, params, *, progress=None, log=print):
                 force, disp = m.output_payloads(out_pred, frame)
                 writer.write(FORCE_TOPIC, force, recv)
                 writer.write(DISPLACEMENT_TOPIC, disp, recv)
+                for (t_f, t_d), (f, d) in zip(wheelset_topics if engine.train else (),
+                                              m.wheelset_payloads(out_pred, frame)):
+                    writer.write(t_f, f, recv)
+                    writer.write(t_d, d, recv)
                 _collect(result, out_pred)
             result.inputs[msg.topic] = result.inputs.get(msg.topic, 0) + 1
             done += 1
@@ -158,6 +181,12 @@ def _collect(result, out):
     result.rail.append(out.rail_displacement)
     result.section.append(out.section)
     result.flags.append(out.flags)
+    ws = out.wheelsets
+    if ws is not None:
+        result.wheelset_force.append(ws.forces)
+        result.wheelset_rail.append(ws.rail_displacements)
+        result.wheelset_chainage.append(ws.chainages)
+        result.wheelset_section.append(ws.sections)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -190,8 +219,29 @@ def summarize(result):
                        dmf_min=float(a['force'][on].min() / W),
                        rail_displacement_max_mm=float(a['rail'][on].max() * 1e3),
                        max_speed_kmh=float(np.abs(a['speed']).max() * 3.6))
-    return dict(overall=overall, sections=sections, diagnostics=result.totals,
-                inputs=result.monitors, bag_warnings=result.warnings)
+    out = dict(overall=overall, sections=sections, diagnostics=result.totals,
+               inputs=result.monitors, bag_warnings=result.warnings)
+    if result.wheelset_names:
+        out['wheelsets'] = _wheelset_summary(result)
+    return out
+
+
+def _wheelset_summary(result):
+    """{wheelset name: statistics over its outputs on floating slab} of a train replay."""
+    F = np.asarray(result.wheelset_force).reshape(-1, len(result.wheelset_names))
+    Y = np.asarray(result.wheelset_rail).reshape(F.shape)
+    stats = {}
+    for j, name in enumerate(result.wheelset_names):
+        W = float(result.static_loads[j])
+        on = np.isfinite(Y[:, j])
+        entry = dict(static_load_N=W, outputs_on_slab=int(on.sum()))
+        if on.any():
+            f = F[on, j]
+            entry.update(force_max_N=float(f.max()), force_min_N=float(f.min()),
+                         dmf_max=float(f.max() / W), dmf_min=float(f.min() / W),
+                         rail_displacement_max_mm=float(Y[on, j].max() * 1e3))
+        stats[name] = entry
+    return stats
 
 
 def summary_text(summary):
@@ -213,6 +263,13 @@ def summary_text(summary):
                      f'{s["chainage_m"][1]:.0f} m, {s["speed_kmh"][0]:.1f} .. '
                      f'{s["speed_kmh"][1]:.1f} km/h, DMF {s["dmf_min"]:.4f} .. '
                      f'{s["dmf_max"]:.4f}{extra}')
+    for name, w in summary.get('wheelsets', {}).items():
+        text = (f'DMF {w["dmf_min"]:.4f} .. {w["dmf_max"]:.4f}, force '
+                f'{w["force_min_N"] / 1e3:.2f} .. {w["force_max_N"] / 1e3:.2f} kN, max rail '
+                f'{w["rail_displacement_max_mm"]:.3f} mm' if 'dmf_max' in w
+                else 'never on floating slab')
+        lines.append(f'  {name} (static {w["static_load_N"] / 1e3:.2f} kN, '
+                     f'{w["outputs_on_slab"]} outputs on slab): {text}')
     d = summary['diagnostics']
     issues = {k: v for k, v in d.items() if v and k != 'outputs'}
     lines.append(f'diagnostics: {issues or "none"}; inputs {summary["inputs"]}')
@@ -230,11 +287,21 @@ def plot(result, path, title):
     x = a['chainage']
     ax[0].plot(x, np.abs(a['speed']) * 3.6, lw=0.8)
     ax[0].set_ylabel('speed [km/h]')
-    ax[1].plot(x, a['force'] / 1e3, lw=0.5)
-    ax[1].axhline(result.weight / 1e3, color='k', lw=0.6, ls='--', label='(M1+M2) g')
+    if result.wheelset_names:          # a train: every wheelset at its own chainage
+        X = np.asarray(result.wheelset_chainage).reshape(x.size, -1)
+        F = np.asarray(result.wheelset_force).reshape(X.shape)
+        Y = np.asarray(result.wheelset_rail).reshape(X.shape)
+        for j, name in enumerate(result.wheelset_names):
+            ax[1].plot(X[:, j], F[:, j] / 1e3, lw=0.5, label=name)
+            ax[2].plot(X[:, j], Y[:, j] * 1e3, lw=0.5, label=name)
+        ax[1].axhline(result.weight / 1e3, color='k', lw=0.6, ls='--', label='static load')
+        ax[2].legend(loc='upper right', fontsize=7, ncol=4)
+    else:
+        ax[1].plot(x, a['force'] / 1e3, lw=0.5)
+        ax[1].axhline(result.weight / 1e3, color='k', lw=0.6, ls='--', label='(M1+M2) g')
+        ax[2].plot(x, a['rail'] * 1e3, lw=0.5, color='C2')
     ax[1].set_ylabel('contact force [kN]')
     ax[1].legend(loc='upper right', fontsize=8)
-    ax[2].plot(x, a['rail'] * 1e3, lw=0.5, color='C2')
     ax[2].set_ylabel('rail displacement\nunder wheel [mm, down +]')
     ax[2].invert_yaxis()
     ax[2].set_xlabel('chainage [m]')

@@ -3,7 +3,9 @@
 Subscribes to the train's speed and position (or one odometry topic), predicts the wheel-rail
 contact force and the rail displacement under the wheel with the online solver over a
 precomputed harmonic table, publishes them, reports /diagnostics and optionally records its
-inputs and outputs to a rosbag2 MCAP bag. Topics, frames, QoS and parameters: msg_docs/.
+inputs and outputs to a rosbag2 MCAP bag. With ``train_file`` it predicts every wheelset of
+the train and publishes each on ``wheelset_<j>/contact_force`` and
+``wheelset_<j>/rail_displacement`` too. Topics, frames, QoS and parameters: msg_docs/.
 The callbacks only convert messages and call :class:`fst_ros.predict.engine.PredictorEngine`.
 """
 from __future__ import annotations
@@ -69,6 +71,16 @@ class PredictorNode(Node):
                                               OUTPUT_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS['diagnostics'].name,
                                               OUTPUT_QOS)
+        self.topics = dict(TOPICS)        # every topic of this node by key, wheelsets too
+        self.pub_wheelsets = []           # (force, displacement) publishers of wheelset j + 1
+        if self.engine.train:
+            per = topics.wheelset_topics(self.table.n_wheelsets)
+            self.topics.update(per)
+            for j in range(1, self.table.n_wheelsets + 1):
+                self.pub_wheelsets.append(tuple(
+                    self.create_publisher(cls, per[f'wheelset_{j}/{role}'].name, OUTPUT_QOS)
+                    for cls, role in ((WrenchStamped, 'force'),
+                                      (PointStamped, 'displacement'))))
         qos = input_qos(self.p['input_reliability'])
         self.bag = None
         if self.p['record_bag']:
@@ -92,8 +104,11 @@ class PredictorNode(Node):
                           on_clock_change=False), post_callback=self._on_clock_jump)
         if self.sim_time:
             self.create_timer(5.0, self._check_clock, clock=steady)
+        wheelsets = (f'; {self.table.n_wheelsets} wheelsets on wheelset_<j>/* topics'
+                     if self.engine.train else '')
         self.get_logger().info(f'ready: {self.table.describe()} (table {self.table_path}); '
-                               f'inputs {self.p["input_mode"]}, frame {self.frame!r}')
+                               f'inputs {self.p["input_mode"]}, frame {self.frame!r}'
+                               f'{wheelsets}')
 
     # -- set-up ---------------------------------------------------------------------------
     def _declare_parameters(self):
@@ -136,7 +151,9 @@ class PredictorNode(Node):
         reports them (``history: unknown``, ``depth: 0``, infinite durations for a default
         publisher) and their type hash (``RIHS01_...``):
 
-        * outputs (``contact_force``, ``rail_displacement``, ``/diagnostics``): this node's
+        * outputs (``contact_force``, ``rail_displacement``, ``/diagnostics``; with a train
+          also every ``wheelset_<j>/contact_force`` and ``wheelset_<j>/rail_displacement``):
+          this node's
           own publishers, added at open (the graph lists a local publisher at once; should it
           not, the graph's form of the QoS the node publishes with,
           ``as_offered(OUTPUT_QOS)`` of :mod:`fst_ros.msgs.topics`);
@@ -153,9 +170,12 @@ class PredictorNode(Node):
         self.bag = BagWriter(self.p['record_bag'])
         self._bag_inputs = set()                  # input topics added to the bag so far
         self._input_qos_profile = input_qos_profile
-        for key in ('force', 'displacement', 'diagnostics'):
-            profiles, type_hash = self._offered(TOPICS[key], own=True)
-            self.bag.add_topic(self.resolve_topic_name(TOPICS[key].name), TOPICS[key].type,
+        outputs = ['force', 'displacement', 'diagnostics']
+        outputs += [key for key in self.topics if key.startswith('wheelset_')]
+        for key in outputs:
+            topic = self.topics[key]
+            profiles, type_hash = self._offered(topic, own=True)
+            self.bag.add_topic(self.resolve_topic_name(topic.name), topic.type,
                                profiles or as_offered(topics.OUTPUT_QOS), type_hash,
                                flush_period_s=(DIAGNOSTICS_FLUSH_PERIOD_S
                                                if key == 'diagnostics' else None))
@@ -216,8 +236,8 @@ class PredictorNode(Node):
     def _record(self, key, data, log_time, publish_time=None):
         if self.bag is None or log_time == 0:     # sim time before the first /clock: drop
             return
-        name = self.resolve_topic_name(TOPICS[key].name)
-        if TOPICS[key].direction == 'in' and key not in self._bag_inputs:
+        name = self.resolve_topic_name(self.topics[key].name)
+        if self.topics[key].direction == 'in' and key not in self._bag_inputs:
             self._add_input_topic(key, name)
         self.bag.write(name, data, log_time, publish_time if publish_time else log_time)
 
@@ -242,11 +262,18 @@ class PredictorNode(Node):
         force, disp = m.output_payloads(out, self.frame)
         self.pub_force.publish(force)
         self.pub_disp.publish(disp)
+        wheelsets = m.wheelset_payloads(out, self.frame)
+        for (pub_f, pub_d), (f, d) in zip(self.pub_wheelsets, wheelsets):
+            pub_f.publish(f)
+            pub_d.publish(d)
         self.engine.record_latency(time.perf_counter() - t0)
         if self.bag is not None:
             now = self._now()
             self._record('force', force, now)
             self._record('displacement', disp, now)
+            for j, (f, d) in enumerate(wheelsets, start=1):
+                self._record(f'wheelset_{j}/force', f, now)
+                self._record(f'wheelset_{j}/displacement', d, now)
 
     def _publish_diagnostics(self):
         now = self._now()
@@ -313,8 +340,11 @@ def _print_help():
     for row in node_parameters():
         unit = f' [{row.unit}]' if row.unit and row.unit != '-' else ''
         print(f'  {row.name} (default {row.default!r}){unit}: {row.description}')
-    print('  track.* / vehicle.*: physical parameters (config/*_reference.yaml)')
+    print('  track.* / vehicle.* (train.* with train_file): physical parameters '
+          '(config/*_reference.yaml)')
     print('\ntopics: ' + ', '.join(f'{t.name} ({t.type}, {t.direction})' for t in TOPICS.values()))
+    print('with train_file, for every wheelset j: ' + ', '.join(
+        f'{t.name} ({t.type}, {t.direction})' for t in topics.WHEELSET_TOPICS.values()))
 
 
 if __name__ == '__main__':
