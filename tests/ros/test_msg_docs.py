@@ -3,9 +3,9 @@ import re
 from pathlib import Path
 
 from fst_ros.predict.parameters import node_parameters, physical_parameters
-from fst_ros.msgs.topics import TOPICS
+from fst_ros.msgs.topics import TOPICS, WHEELSET_TOPICS, wheelset_topics
 from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.params import VehicleParams
+from fst_ros.vehicle.params import TrainParams, VehicleParams
 
 DOCS = Path(__file__).resolve().parents[2] / 'msg_docs'
 
@@ -19,6 +19,7 @@ def test_every_topic_has_a_page_with_its_type():
     rows = _index_rows()
     documented = {(topic, typ, direction) for topic, typ, direction, _ in rows}
     declared = {(t.name, t.type, t.direction) for t in TOPICS.values()}
+    declared |= {(t.name, t.type, t.direction) for t in WHEELSET_TOPICS.values()}
     assert documented == declared
     for topic, typ, _, page in rows:
         text = (DOCS / page).read_text()
@@ -44,4 +45,15 @@ def test_parameter_page_lists_every_parameter_with_default_and_unit():
     for name, value, unit, _ in physical_parameters(TrackParams.reference(),
                                                     VehicleParams.reference()):
         expected[name] = (f'{value:g}' if isinstance(value, float) else str(value), unit or '-')
+    for name, value, unit, _ in physical_parameters(TrackParams.reference(),
+                                                    TrainParams.reference()):
+        expected[name] = (f'{value:g}' if isinstance(value, float) else str(value), unit or '-')
     assert {k: (d, u.strip()) for k, (d, u) in rows.items()} == expected
+
+
+def test_wheelset_topics_expand_the_documented_template():
+    """wheelset_<j>/... of the index stands for wheelset_1/... .. wheelset_n/... (one car: 4)."""
+    names = [t.name for t in wheelset_topics(4).values()]
+    assert names == [f'wheelset_{j}/{leaf}' for j in range(1, 5)
+                     for leaf in ('contact_force', 'rail_displacement')]
+    assert all(t.direction == 'out' for t in wheelset_topics(2).values())
