@@ -110,6 +110,22 @@ def small_table_file(tmp_path_factory, track, vehicle):
 
 
 
+@pytest.fixture(scope='session')
+def train():
+    """The reference train: one metro car, 4 wheelsets (config/train_reference.yaml)."""
+    from fst_ros.vehicle.params import TrainParams
+    return TrainParams.reference()
+
+
+@pytest.fixture(scope='session')
+def small_train_table_file(tmp_path_factory, track, train):
+    """A 0-90 km/h (5 km/h steps), S = 8 train table of the reference train, on disk."""
+    from fst_ros.vehicle.table import speed_grid
+    from fst_ros.vehicle.train_table import build_train_table
+    table = build_train_table(track, train, speed_grid(90 / 3.6, 5 / 3.6), S=8, workers=2)
+    return table.save(tmp_path_factory.mktemp('train_table') / 'small_train.npz')
+
+
 class RosHarness:
     """An isolated rclpy context, a client node and an executor spinning in a thread."""
 
