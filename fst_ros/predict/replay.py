@@ -7,9 +7,10 @@ fast as the machine allows, with a progress bar. The output bag (rosbag2 MCAP) h
 input topics as recorded (with their recorded offered QoS and type hash),
 ``/contact_force`` and ``/rail_displacement`` (the bytes the node would publish, logged at
 the input's receive time; with a ``train_file`` also ``/wheelset_<j>/contact_force`` and
-``/wheelset_<j>/rail_displacement`` of every wheelset) and ``/diagnostics`` every ``diagnostics_period_s`` of bag time;
-the outputs carry the QoS the node publishes with and the installed type's hash. A summary
-(JSON + text) and a PNG plot against chainage are written next to it.
+``/wheelset_<j>/rail_displacement`` of every wheelset) and ``/diagnostics`` every
+``diagnostics_period_s`` of bag time; the outputs carry the QoS the node publishes with and
+the installed type's hash. A summary (JSON + text; per wheelset too for a train) and a PNG
+plot against chainage are written next to it.
 
 Real time (``--rate R``): publishes ``/clock`` and the recorded topics over DDS like ``ros2 bag
 play --clock``, R times faster than recorded, to drive a live node running with

@@ -338,3 +338,39 @@ def test_real_time_player_refuses_a_missing_bag(capsys):
     assert main(['/nonexistent/bag', '--rate', '2', '--no-progress']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'no such bag' in err[0]
+
+
+def test_replay_with_a_train_writes_every_wheelset(tmp_path, small_train_table_file):
+    """fst-replay -p train_file:=...: the output bag holds each wheelset's topics (the node's
+    bytes), summary.json/summary.txt give each wheelset's statistics, the plot shows them."""
+    out = tmp_path / 'train'
+    train_file = BAGS.parent / 'config' / 'train_reference.yaml'
+    rc = main([str(BAGS / 'underground_run'), '--out', str(out), '--table',
+               str(small_train_table_file), '--layout',
+               str(BAGS / 'layouts' / 'underground_run.yaml'), '-p',
+               f'train_file:={train_file}', '--no-progress'])
+    assert rc == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    n = summary['overall']['outputs']
+    with AnyReader([out]) as reader:
+        counts = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+        last = {}
+        for conn, _, raw in reader.messages([c for c in reader.connections
+                                             if c.topic.startswith('/wheelset_')]):
+            last[conn.topic] = reader.deserialize(raw, conn.msgtype)
+    for j in range(1, 5):
+        assert counts[f'/wheelset_{j}/contact_force'] == ('geometry_msgs/msg/WrenchStamped', n)
+        assert counts[f'/wheelset_{j}/rail_displacement'] == (
+            'geometry_msgs/msg/PointStamped', n)
+    assert counts['/contact_force'][1] == n
+    xs = [last[f'/wheelset_{j}/rail_displacement'].point.x for j in range(1, 5)]
+    assert np.allclose(np.diff(xs), [-2.4, -10.2, -2.4])          # each at its own chainage
+    ws = summary['wheelsets']
+    assert list(ws) == ['wheelset_1', 'wheelset_2', 'wheelset_3', 'wheelset_4']
+    for stats in ws.values():
+        assert stats['static_load_N'] == pytest.approx(107910.0)
+        assert 0.98 < stats['dmf_min'] < 1.0 < stats['dmf_max'] < 1.02
+        assert stats['outputs_on_slab'] > 0 and stats['rail_displacement_max_mm'] > 0
+    text = (out / 'summary.txt').read_text()
+    assert all(f'wheelset_{j} (static 107.91 kN' in text for j in range(1, 5))
+    assert (out / 'prediction.png').stat().st_size > 20_000
