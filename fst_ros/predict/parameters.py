@@ -385,8 +385,8 @@ def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
                 table = HarmonicTable.load(path, track=track, vehicle=vehicle)
         except TableError as exc:
             msg = str(exc).removeprefix(f'{path}: ').split('; rebuild')[0]
-            how = ('build it with fst_ros.vehicle.train_table.get_or_build_train_table(..., '
-                   f'path={path!r})' if train else f'build it with fst-precompute --out {path}')
+            how = (f'build it with fst-precompute --train {params["train_file"]} --out {path}'
+                   if train else f'build it with fst-precompute --out {path}')
             raise ParameterError(f'table_file {path}: {msg}; {how}, or leave table_file '
                                  f'empty to use the cache') from None
         log(f'loaded {path}: {table.describe()}')
