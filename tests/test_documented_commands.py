@@ -656,6 +656,19 @@ def test_dmf_train(train_table, tmp_path):
     at120 = {r['wheelset']: (float(r['dmf_max']), float(r['dmf_min'])) for r in rows
              if float(r['speed_kmh']) == 120}
     assert at120['1'] == pytest.approx((1.00766, 0.99451), abs=2e-5)     # README
+    # every DMF of the README's interaction table, to its 5 decimals
+    readme = (REPO / 'README.md').read_text().split('**What the interaction does.**', 1)[1]
+    table = re.findall(r'^\| (\d+) \| (.+) \|$', readme.split('\n\n- ', 1)[0], re.M)
+    assert [int(k) for k, _ in table] == [20, 40, 60, 80, 100, 120]
+    by = {(round(float(r['speed_kmh'])), r['wheelset']): r for r in rows}
+    for kmh, cells in table:
+        pairs = [tuple(float(x) for x in c.split(' / ')) for c in cells.split(' | ')]
+        for j, pair in enumerate(pairs[:4]):
+            r = by[int(kmh), str(j + 1)]
+            assert pair == pytest.approx((float(r['dmf_max']), float(r['dmf_min'])), abs=6e-6)
+        r = by[int(kmh), '1']
+        assert pairs[4] == pytest.approx((float(r['isolated_dmf_max']),
+                                          float(r['isolated_dmf_min'])), abs=6e-6)
     assert len(_csv(out / 'train_force_over_period.csv')) == 3 * 4 * 241
     for name in ('dmf_train_vs_speed', 'train_force_over_period'):
         assert (out / f'{name}.png').read_bytes()[:4] == b'\x89PNG'
