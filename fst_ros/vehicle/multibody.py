@@ -212,7 +212,7 @@ class ModalContactStiffness:
         n = i.size
         self.n_modes = 2 * n
         if n == 0:
-            self.T = np.zeros((3, 0, c.size, c.size), dtype=complex)
+            self.T = np.zeros((0, c.size * c.size), dtype=complex)
             self.lam = np.zeros(0, dtype=complex)
             return
         M, C, K = (X[np.ix_(i, i)] for X in (asm.M, asm.C, asm.K))

@@ -132,7 +132,9 @@ class TrainKernel:
             parts = [big[:-1], tan[:-1], big[1:], tan[1:]]
         else:
             parts = [big, tan, big, tan]
-        self.blocks = np.ascontiguousarray(np.concatenate(parts, axis=2))   # (n_int, N, 4N)
+        # (n_int, 4, N*N): H(v) = w @ blocks[i] is one pass over the interval's four matrices
+        self.blocks = np.ascontiguousarray(np.stack(parts, axis=1).reshape(
+            len(parts[0]), 4, self.N * self.N))
         self.W = self.model.static_loads.astype(float)
         self.Wmax = float(self.W.max())
         self.rhs = np.zeros((self.n, self.m), dtype=complex)
@@ -147,11 +149,22 @@ class TrainKernel:
         self.perm = self.model.reversed_order()
         self.tau = slowest_decay_time(self.model)
         self.zero = self.S
+        self._modal = None
         # V(w) by the modal form, checked against the direct condensation once
-        self.V = ModalContactStiffness(self.model.assembly)
-        w = self.omega_per_speed * max(self.speeds[-1], 1.0)
-        if self.V.max_deviation(np.concatenate([w, w / 97.0])) > 1e-9:
-            self.V = self.model.contact_stiffness
+        modal = ModalContactStiffness(self.model.assembly)
+        idx = np.arange(self.S + 1, dtype=float)
+        nc = self.n
+        self._modal = (modal.lam, modal.T, -np.stack([modal.Kcc, modal.Ccc, modal.Mcc])
+                       .reshape(3, nc * nc).astype(complex), idx[:, None] ** np.arange(5), idx)
+        self.V = modal
+        # checked against the direct condensation once; the direct one if it disagrees
+        v_top = max(self.speeds[-1], 1.0)
+        for v in (v_top, v_top / 97.0):
+            direct = self.model.contact_stiffness(self.omega_per_speed * v)
+            if direct.size and np.abs(self.contact_stiffness(v) - direct).max() > \
+                    1e-9 * np.abs(direct).max():
+                self._modal, self.V = None, self.model.contact_stiffness
+                break
 
     def hermite(self, speed):
         """(interval i, weights (4,)) of the Hermite interpolant at speed (m/s)."""
@@ -161,32 +174,40 @@ class TrainKernel:
         return i, hermite.basis(float(u), h)
 
     def contact_stiffness(self, speed):
-        """V(w_n) (N/m), (2S+1, n, n), with V(0) = 0 for the static harmonic."""
+        """V(w_n) (N/m), (2S+1, n, n), with V(0) = 0 for the static harmonic.
+
+        The modal form of :class:`~fst_ros.vehicle.multibody.ModalContactStiffness` at the
+        harmonics w_n = n w_1 (n = 0..S; V(-w) = conj V(w)), with the powers n^k precomputed.
+        """
         if speed == 0.0:
             return np.zeros((self.m, self.n, self.n), dtype=complex)
-        half = self.V(self.omega_per_speed[self.zero:] * speed)     # n = 0..S
-        V = np.concatenate([half[:0:-1].conj(), half])               # V(-w) = conj V(w)
+        if self._modal is None:
+            half = self.V(self.omega_per_speed[self.zero:] * speed)
+        else:
+            lam, T, Tpoly, nk, idx = self._modal
+            iw1 = 1j * self.omega_per_speed[self.zero + 1] * speed
+            powers = nk * iw1 ** np.arange(5)                          # (S+1, 5): s_n^k
+            g = 1.0 / (iw1 * idx[:, None] - lam[None, :])               # (S+1, r)
+            E = (powers[:, :, None] * g[:, None, :]).reshape(idx.size, -1)
+            half = (E @ T + powers[:, :3] @ Tpoly).reshape(idx.size, self.n, self.n)
+        V = np.concatenate([half[:0:-1].conj(), half])                 # V(-w) = conj V(w)
         V[self.zero][np.abs(V[self.zero]) < 1e-9] = 0.0
         return V
 
     def operators(self, speed):
-        """(blocks (N, 4N), weights (4,), V (m, n, n)) at speed (m/s)."""
+        """(H(v) (N, N) m/N, V (m, n, n) N/m) at speed (m/s): the interpolated receptance
+        formed once per solve (one pass over the interval's blocks)."""
         i, w = self.hermite(speed)
-        return self.blocks[i], w, self.contact_stiffness(speed)
-
-    def apply_H(self, B, w, x):
-        """H(v) x (m) for the interpolated receptance."""
-        return B @ np.outer(w, x).ravel()
+        Hv = (w @ self.blocks[i]).reshape(self.N, self.N)
+        return Hv, self.contact_stiffness(speed)
 
     def apply_V(self, V, y):
         """Block-diagonal V times y (N), y wheelset-major (N,)."""
         return np.einsum('pjk,kp->jp', V, y.reshape(self.n, self.m)).ravel()
 
-    def factor(self, B, w, V):
+    def factor(self, Hv, V):
         """LAPACK LU of A = I - V (H + I/kH)."""
-        G = (B.reshape(self.N, 4, self.N).transpose(0, 2, 1) @ w)
-        if self.kH is not None:
-            G = G + self.eye / self.kH
+        G = Hv if self.kH is None else Hv + self.eye / self.kH
         VG = np.einsum('pjk,kpx->jpx', V, G.reshape(self.n, self.m, self.N))
         lu, piv, info = self.getrf(self.eye - VG.reshape(self.N, self.N))
         if info != 0:
@@ -198,8 +219,8 @@ class TrainKernel:
         return x
 
 
-def _residual(kern, B, w, V, F):
-    HF = kern.apply_H(B, w, F)
+def _residual(kern, Hv, V, F):
+    HF = Hv @ F
     GF = HF if kern.kH is None else HF + F / kern.kH
     return kern.rhs - F + kern.apply_V(V, GF), HF
 
@@ -217,7 +238,7 @@ def _min_forces(kern, F):
 
 def _solve(kern, state, config, speed):
     """Re-solve the coupling at |speed| (m/s) (the refinement of online._solve)."""
-    B, w, V = kern.operators(speed)
+    Hv, V = kern.operators(speed)
     if state.force_h is None:
         F = kern.rhs.copy()
     elif state.prev_force_h is None or state.prev_speed == state.speed:
@@ -231,12 +252,12 @@ def _solve(kern, state, config, speed):
         dist = abs(speed - state.lu_speed)
         rho = state.rho * dist / state.rho_dist if state.rho_dist else 0.0
         if rho < config.max_rho:
-            r, HF = _residual(kern, B, w, V, F)
+            r, HF = _residual(kern, Hv, V, F)
             iters, err = 1, np.abs(r).max()
             done = err <= tol
             while not done and iters <= config.max_refine:
                 F = F + kern.solve_lu(state.lu, r)
-                r, HF = _residual(kern, B, w, V, F)
+                r, HF = _residual(kern, Hv, V, F)
                 iters += 1
                 new = np.abs(r).max()
                 if dist > 0.0 and err > 0.0:
@@ -247,12 +268,12 @@ def _solve(kern, state, config, speed):
                 err = new
     state.n_refinements += iters
     if not done:
-        state.lu = kern.factor(B, w, V)
+        state.lu = kern.factor(Hv, V)
         state.lu_speed = speed
         state.rho, state.rho_dist = 0.0, 0.0
         state.n_factorisations += 1
         F = kern.solve_lu(state.lu, kern.rhs)
-        HF = kern.apply_H(B, w, F)
+        HF = Hv @ F
     if state.force_h is not None and state.speed != speed:
         slope = np.abs((F - state.force_h) / (speed - state.speed)).reshape(kern.n, kern.m)
         state.speed_sensitivity = slope.sum(axis=1) - slope[:, kern.zero]
