@@ -6,6 +6,12 @@ publishes speed + position pairs and receives contact_force:
   * the sustained input rate with no lost output: rates are stepped up, each for 2 s, with
     reliable input QoS (processing capacity) and the default best-effort input QoS.
 Ratios are printed side by side against the 2 ms p99 and 2 kHz targets.
+
+``--train`` runs the node with the reference car (``train_file:=config/train_reference.yaml``,
+a 0-120 km/h train table built once into the temp directory) and its speed changing at every
+sample (braking by 0.02 m/s per pair from 30 m/s, so every update re-solves the coupling of
+all four wheelsets), and also measures the latency to the last topic the node publishes for
+an input, ``wheelset_4/rail_displacement``.
 """
 import argparse
 import os
@@ -41,19 +47,35 @@ def _table(path):
     return path
 
 
-def _start(domain, table, reliability):
+TRAIN_FILE = Path(__file__).resolve().parents[1] / 'config' / 'train_reference.yaml'
+
+
+def _train_table(path):
+    from fst_ros.track.params import TrackParams
+    from fst_ros.vehicle.params import TrainParams
+    from fst_ros.vehicle.table import speed_grid
+    from fst_ros.vehicle.train_table import build_train_table
+    if not path.exists():
+        build_train_table(TrackParams.reference(), TrainParams.from_yaml(TRAIN_FILE),
+                          speed_grid(120 / 3.6, 1 / 3.6), S='auto').save(path)
+    return path
+
+
+def _start(domain, table, reliability, train=False):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
     exe = Path(sys.executable).with_name('predictor')
+    extra = ['-p', f'train_file:={TRAIN_FILE}'] if train else []
     return subprocess.Popen([str(exe), '--ros-args', '-p', f'table_file:={table}', '-p',
-                             f'input_reliability:={reliability}', '--log-level', 'warn'],
+                             f'input_reliability:={reliability}', *extra, '--log-level',
+                             'warn'],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 class Client:
     """Publisher of inputs and subscriber of outputs, spun in a background thread."""
 
-    def __init__(self, domain):
+    def __init__(self, domain, train=False):
         import threading
 
         import rclpy
@@ -68,9 +90,14 @@ class Client:
         self.ps = self.node.create_publisher(TwistStamped, 'speed', qos)
         self.pp = self.node.create_publisher(PointStamped, 'position', qos)
         self.recv = {}
+        self.recv_last = {}
+        self.braking = train
         self.node_outputs = 0
         from diagnostic_msgs.msg import DiagnosticArray
         self.node.create_subscription(WrenchStamped, 'contact_force', self._on_force, qos)
+        if train:
+            self.node.create_subscription(PointStamped, 'wheelset_4/rail_displacement',
+                                          self._on_last, qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, qos)
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -91,6 +118,10 @@ class Client:
         self.recv[msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec] = \
             time.perf_counter()
 
+    def _on_last(self, msg):
+        self.recv_last[msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec] = \
+            time.perf_counter()
+
     def run(self, rate, duration, stamp0):
         """Publish pairs at `rate` Hz for `duration` s; returns {stamp: send time}."""
         sent = {}
@@ -105,7 +136,8 @@ class Client:
             stamp = stamp0 + k * int(1e9 / rate)
             s.header.stamp.sec, s.header.stamp.nanosec = divmod(stamp, 10 ** 9)
             p.header.stamp = s.header.stamp
-            s.twist.linear.x = 15.0
+            v = max(1.0, 30.0 - 0.02 * k) if self.braking else 15.0
+            s.twist.linear.x = v
             p.point.x = 15.0 * k / rate
             self.ps.publish(s)
             sent[stamp] = time.perf_counter()
@@ -124,17 +156,28 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--rates', type=float, nargs='+',
                         default=[500, 1000, 2000, 3000, 4000, 6000])
+    parser.add_argument('--train', action='store_true',
+                        help='the reference car, braking (see the module docstring)')
     opts = parser.parse_args()
-    table = _table(Path(tempfile.gettempdir()) / 'fst_bench_node_table.npz')
+    if opts.train:
+        table = _train_table(Path(tempfile.gettempdir()) / 'fst_bench_node_train_table.npz')
+    else:
+        table = _table(Path(tempfile.gettempdir()) / 'fst_bench_node_table.npz')
     domain, sock = _domain()
     results = {}
     for reliability in ('reliable', 'best_effort'):
-        proc = _start(domain, table, reliability)
-        client = Client(domain)
+        proc = _start(domain, table, reliability, opts.train)
+        client = Client(domain, opts.train)
         try:
             stamp0 = 10 ** 18
             sent = client.run(100.0, 5.0, stamp0)
             lat = np.array([client.recv[s] - t for s, t in sent.items() if s in client.recv])
+            if opts.train:
+                last = np.array([client.recv_last[s] - t for s, t in sent.items()
+                                 if s in client.recv_last])
+                print(f'  inputs {reliability}: latency to wheelset_4/rail_displacement '
+                      f'(the last output of an input): median {np.median(last) * 1e3:6.3f} '
+                      f'ms, p99 {np.percentile(last, 99) * 1e3:6.3f} ms')
             lost = len(sent) - lat.size
             sustained = 0.0
             per_rate = []

@@ -152,10 +152,13 @@ class TrainKernel:
         self._modal = None
         # V(w) by the modal form, checked against the direct condensation once
         modal = ModalContactStiffness(self.model.assembly)
-        idx = np.arange(self.S + 1, dtype=float)
+        idx = np.arange(1, self.S + 1, dtype=float)[:, None]               # n = 1..S
         nc = self.n
-        self._modal = (modal.lam, modal.T, -np.stack([modal.Kcc, modal.Ccc, modal.Mcc])
-                       .reshape(3, nc * nc).astype(complex), idx[:, None] ** np.arange(5), idx)
+        poly = -np.stack([modal.Kcc, modal.Ccc, modal.Mcc]).reshape(3, nc * nc)
+        V0 = modal(np.zeros(1))                    # the static condensed stiffness, n = 0
+        V0[np.abs(V0) < 1e-9] = 0.0                # (0 for a statically determinate vehicle)
+        self._modal = (modal.lam[None, :], np.concatenate([modal.T, poly]), idx ** np.arange(5),
+                       idx, V0)
         self.V = modal
         # checked against the direct condensation once; the direct one if it disagrees
         v_top = max(self.speeds[-1], 1.0)
@@ -183,16 +186,16 @@ class TrainKernel:
             return np.zeros((self.m, self.n, self.n), dtype=complex)
         if self._modal is None:
             half = self.V(self.omega_per_speed[self.zero:] * speed)
+            half[0][np.abs(half[0]) < 1e-9] = 0.0
         else:
-            lam, T, Tpoly, nk, idx = self._modal
+            lam, T, nk, idx, V0 = self._modal
             iw1 = 1j * self.omega_per_speed[self.zero + 1] * speed
-            powers = nk * iw1 ** np.arange(5)                          # (S+1, 5): s_n^k
-            g = 1.0 / (iw1 * idx[:, None] - lam[None, :])               # (S+1, r)
-            E = (powers[:, :, None] * g[:, None, :]).reshape(idx.size, -1)
-            half = (E @ T + powers[:, :3] @ Tpoly).reshape(idx.size, self.n, self.n)
-        V = np.concatenate([half[:0:-1].conj(), half])                 # V(-w) = conj V(w)
-        V[self.zero][np.abs(V[self.zero]) < 1e-9] = 0.0
-        return V
+            powers = nk * iw1 ** np.arange(5)                          # (S, 5): s_n^k
+            g = 1.0 / (iw1 * idx - lam)                                 # (S, r)
+            E = np.concatenate([(powers[:, :, None] * g[:, None, :]).reshape(idx.size, -1),
+                                powers[:, :3]], axis=1)
+            half = np.concatenate([V0, (E @ T).reshape(idx.size, self.n, self.n)])
+        return np.concatenate([half[:0:-1].conj(), half])               # V(-w) = conj V(w)
 
     def operators(self, speed):
         """(H(v) (N, N) m/N, V (m, n, n) N/m) at speed (m/s): the interpolated receptance
@@ -290,10 +293,11 @@ def train_step(kernel, state, config, speed, position, time=None):
     optional: the acceleration estimate of the quasi-steady check).
     """
     n = kernel.n
-    nan = np.full(n, math.nan)
     if not (math.isfinite(speed) and math.isfinite(position)):
+        nan = np.full(n, math.nan)
         return TrainPrediction(nan, nan, math.nan, math.nan, Flags.INVALID_INPUT, False, nan)
     if abs(speed) > config.absurd_speed:
+        nan = np.full(n, math.nan)
         return TrainPrediction(nan, nan, math.nan, abs(speed), Flags.ABSURD_SPEED, False, nan)
     flags = 0
     v = abs(speed)
