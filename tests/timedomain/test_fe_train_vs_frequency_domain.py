@@ -73,3 +73,29 @@ def test_car_steady_state_agrees_with_the_frequency_domain(track, speed_kmh):
     assert rail_err.max() <= MARGIN * measured['rail']
     assert dmf_err <= MARGIN * measured['dmf']
     assert np.abs(fe_dmf - np.array(measured['fe_dmf'])).max() <= 1e-5
+
+
+#: two reference cars at 80 km/h (8 wheelsets): measured force 4.2e-6 of the load (worst
+#: wheelset), rail 1.3e-6 of its peak; FE 31 s
+TWO_CARS = dict(force=4.2e-6, rail=1.3e-6)
+
+
+def test_two_car_train_agrees_with_the_frequency_domain(track):
+    """A train of two cars (car 2's front bogie 3 m behind car 1's rear one, interacting
+    through the track): every wheelset within MARGIN times the measured agreement; and the
+    interaction is real: car 1's rear wheelsets differ from a lone car's by > 1e-3 W."""
+    train = TrainParams.reference().replace(n_cars=2)
+    v = kmh(80.0)
+    cyc = train_steady_cycle(simulate_train(track, train, SpeedProfile(v)), n_periods=1)
+    sol = steady_response(track, train, v)
+    loads = sol.static_loads
+    f_fd = sol.contact_force(cyc.phase)
+    y_fd = sol.rail_displacement(cyc.phase)
+    force_err = np.abs(cyc.force - f_fd).max(axis=1) / loads
+    rail_err = np.abs(cyc.rail - y_fd).max(axis=1) / np.abs(y_fd).max(axis=1)
+    print(f'two cars, 80 km/h: force {force_err.max():.1e} W, rail {rail_err.max():.1e}')
+    assert force_err.max() <= MARGIN * TWO_CARS['force']
+    assert rail_err.max() <= MARGIN * TWO_CARS['rail']
+    lone = steady_response(track, TrainParams.reference(), v).contact_force(cyc.phase)
+    change = np.abs(cyc.force[:4] - lone).max(axis=1) / loads[:4]
+    assert change[2:].min() > 1e-3 and change[:2].max() < 3e-5
