@@ -146,6 +146,20 @@ class Assembly:
         Dic = D[:, i[:, None], c[None, :]]
         return -(Dcc - Dci @ np.linalg.solve(Dii, Dic))
 
+    def contact_receptance(self, omega):
+        """Dynamic receptance (m/N) of the vehicle at its contact points, (len(omega), n_c, n_c):
+        the contact points' displacement harmonics (downward) per harmonic force applied to
+        the vehicle there (downward), ``B^T D(w)^-1 B`` (w != 0: a free vehicle has rigid-body
+        modes, so it is unbounded at w = 0). Equals ``-inv(V(w))`` (:meth:`contact_stiffness`,
+        computed the other way round).
+        """
+        D = self.dynamic_stiffness(omega)
+        c = self.contact_dofs
+        n = self.n_dof
+        B = np.zeros((n, c.size))
+        B[c, np.arange(c.size)] = 1.0
+        return B.T @ np.linalg.solve(D, np.broadcast_to(B, D.shape[:1] + B.shape))
+
     def static_contact_loads(self):
         """Contact forces W_s (N, compressive positive) on level rigid supports (z_c = 0)."""
         c, i = self.contact_dofs, self.internal_dofs

@@ -128,6 +128,12 @@ class VehicleModel:
         displacement harmonics (compressive / downward positive), the weight excluded."""
         return self.assembly.contact_stiffness(omega)
 
+    def contact_receptance(self, omega):
+        """The vehicle's dynamic receptance matrix (m/N) at the wheelsets, (len(omega), n, n),
+        w != 0: wheelset displacement per force applied to the wheelsets (both downward);
+        ``-inv(contact_stiffness(w))``."""
+        return self.assembly.contact_receptance(omega)
+
     def fixed_wheelset_frequencies(self):
         """Undamped natural frequencies (Hz) of the vehicle on held wheelsets (body, bogies)."""
         return self.assembly.fixed_contact_frequencies()

@@ -46,6 +46,22 @@ def test_half_vehicle_assembly_is_the_closed_form(vehicle):
     assert m.static_loads.tolist() == [vehicle.weight]
 
 
+def test_receptance_is_minus_the_inverse_contact_stiffness(car, vehicle):
+    """Two computations: B^T D^-1 B of the whole vehicle against the condensed stiffness;
+    reciprocal (symmetric); the half vehicle's is -1/V; a mass at high frequency."""
+    m = VehicleModel.from_params(car.replace(n_cars=2))
+    w = np.array([0.5, 6.0, 43.0, 250.0])
+    R = m.contact_receptance(w)
+    V = m.contact_stiffness(w)
+    assert np.abs(R @ V + np.eye(8)).max() <= 1e-9
+    assert np.abs(R - R.transpose(0, 2, 1)).max() <= 1e-12 * np.abs(R).max()
+    h = VehicleModel.from_params(vehicle)
+    assert np.allclose(h.contact_receptance(w)[:, 0, 0], -1 / vehicle_dynamic_stiffness(vehicle, w),
+                       rtol=1e-12)
+    hi = VehicleModel.from_params(car).contact_receptance([5000.0])[0]
+    assert np.allclose(np.diag(hi), -1 / (5000.0 ** 2 * car.wheelset_mass), rtol=1e-3)
+
+
 @pytest.mark.parametrize('bad', [dict(n_cars=1.5), dict(axle_half_distance=7.0),
                                  dict(n_cars=2, car_length=10.0)])
 def test_train_parameters_are_validated(car, bad):
