@@ -12,8 +12,9 @@ x [m] with slab joints at x = j L, slab phase s = x mod L in [0, L).
 
 Main entry points: :func:`simulate` (a run), :func:`steady_state_cycle` and :func:`dmf`
 (post-processing), :func:`simulate_train` and :func:`train_steady_cycle` (several wheelsets: a
-train of vertical cars, :mod:`.car` and :mod:`.train`), :mod:`fst_ros.cli.timedomain` (command line), :mod:`.exact` (reference
-solutions of the uniform track) and :mod:`.convergence` (refinement studies).
+train of vertical cars, :mod:`.car` and :mod:`.train`), :mod:`fst_ros.cli.timedomain` (command
+line), :mod:`.exact` (reference solutions of the uniform track) and :mod:`.convergence`
+(refinement studies).
 """
 from fst_ros.timedomain.analysis import SteadyCycle, dmf, mean_force, steady_state_cycle
 from fst_ros.timedomain.profile import SpeedProfile, kmh

@@ -122,7 +122,8 @@ class FETrainResult:
 
 
 #: default decay factor of the slowest vehicle mode within the settling time: the half vehicle
-#: (sprung mass directly on the excited wheelset) as :func:`fst_ros.timedomain.simulate.settle_time`;
+#: (sprung mass directly on the excited wheelset) as
+#: :func:`fst_ros.timedomain.simulate.settle_time`;
 #: a car, started from static equilibrium, excites its body modes only weakly through two
 #: suspension stages (measured, reference car at 80 and 120 km/h: body-mode transient about
 #: 2e-5 of the wheelset load at the start, decaying at 0.75-0.94 1/s; bogie modes up to 0.15 of

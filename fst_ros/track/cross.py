@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fst_ros.track import periodic_fourier as pf
-from fst_ros.track.quadrature import NODES, W_GAUSS, W_KRONROD, integrate_real_line, t_of_xi, xi_of_t
+from fst_ros.track.quadrature import (NODES, W_GAUSS, W_KRONROD, integrate_real_line, t_of_xi,
+                                      xi_of_t)
 
 #: offsets closer than this (m) are the same offset
 OFFSET_RESOLUTION = 1e-9

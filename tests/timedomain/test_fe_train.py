@@ -164,7 +164,8 @@ def test_very_slow_train_follows_the_static_state(track, car):
 
 def test_one_wheelset_reproduces_simulate(track, vehicle):
     """A VehicleParams is the one-wheelset train: same mesh, time step and history as
-    simulate() to round-off amplified by the rigid contact constraint (measured: force 1.1e-10 W, rail 9e-11)."""
+    simulate() to round-off amplified by the rigid contact constraint (measured: force
+    1.1e-10 W, rail 9e-11)."""
     prof = SpeedProfile(kmh(150.0), x0=0.7)
     a = simulate(track, vehicle, prof, duration=0.4)
     b = simulate_train(track, vehicle, prof, duration=0.4)

@@ -56,8 +56,8 @@ def test_receptance_is_minus_the_inverse_contact_stiffness(car, vehicle):
     assert np.abs(R @ V + np.eye(8)).max() <= 1e-9
     assert np.abs(R - R.transpose(0, 2, 1)).max() <= 1e-12 * np.abs(R).max()
     h = VehicleModel.from_params(vehicle)
-    assert np.allclose(h.contact_receptance(w)[:, 0, 0], -1 / vehicle_dynamic_stiffness(vehicle, w),
-                       rtol=1e-12)
+    assert np.allclose(h.contact_receptance(w)[:, 0, 0],
+                       -1 / vehicle_dynamic_stiffness(vehicle, w), rtol=1e-12)
     hi = VehicleModel.from_params(car).contact_receptance([5000.0])[0]
     assert np.allclose(np.diag(hi), -1 / (5000.0 ** 2 * car.wheelset_mass), rtol=1e-3)
 
