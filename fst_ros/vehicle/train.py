@@ -2,11 +2,12 @@
 
 :class:`~fst_ros.vehicle.params.TrainParams` is the typed parameter set of a train of identical
 cars (body bounce + pitch, two bogies in bounce + pitch, four wheelsets in bounce; primary
-suspension per wheelset, secondary per bogie), loaded from ``config/train_reference.yaml``. :class:`VehicleModel` is what
-the couplings, tables and the online solver take: the wheelsets' offsets along the track, their
-static loads and the vehicle's dynamic stiffness matrix V(w) at the contact points, from the
-general multibody assembly (:mod:`fst_ros.vehicle.multibody`). The paper's half vehicle
-(:class:`~fst_ros.vehicle.params.VehicleParams`) is the one-wheelset vehicle model.
+suspension per wheelset, secondary per bogie), loaded from ``config/train_reference.yaml``.
+:class:`VehicleModel` is what the couplings, tables and the online solver take: the wheelsets'
+offsets along the track, their static loads and the vehicle's dynamic stiffness matrix V(w) at
+the contact points, from the general multibody assembly (:mod:`fst_ros.vehicle.multibody`). The
+paper's half vehicle (:class:`~fst_ros.vehicle.params.VehicleParams`) is the one-wheelset
+vehicle model.
 
 Geometry and numbering. Both rails are one beam, so each load is a whole wheelset. Wheelsets
 are numbered 1..n from the front of the train (the end that leads when it moves towards
