@@ -115,6 +115,7 @@ class _Kernel:
         self.n = np.arange(-self.S, self.S + 1)
         self.L = table.track.L
         self.W = table.vehicle.weight
+        self.W_ref = self.W             # force scale of the refinement tolerance (N)
         self.kH = table.vehicle.kH
         # Hermite blocks side by side per interval, (n_int, m, 4m): H(v) x = B (w kron x)
         # is one matrix-vector product of m x 4m
@@ -177,6 +178,14 @@ class _Kernel:
         x, info = self.getrs(lu[0], lu[1], r)
         return x
 
+    def residual(self, ops, F):
+        """(W e0 - A F, H F) at the operators ``ops`` = (B, w, V) (see :func:`refine`)."""
+        return _residual(self, *ops, F)
+
+    def rail(self, ops, F):
+        """H F (m): the rail displacement harmonics of the force harmonics F."""
+        return self.apply_H(ops[0], ops[1], F)
+
 
 def _phase(config, L, position, speed):
     s = math.fmod(position - config.joint_chainage, L)
@@ -213,30 +222,33 @@ def _residual(kern, B, w, V, F):
     return kern.rhs - F + V * GF, HF
 
 
-def _solve(kern, state, config, speed):
-    """Re-solve the coupling at |speed| (m/s), updating ``state`` in place.
+def refine(kern, state, config, speed, ops):
+    """Solve A(v) F = W e0 at |speed| (m/s) by refinement; returns (F, H F), state in place.
 
     Iterative refinement with the LU factors of A at ``lu_speed``: every step computes the
     residual from H F (needed anyway for the rail harmonics), so the result always meets the
     residual tolerance. The contraction factor rho of a step grows in proportion to
     |v - lu_speed| and is measured whenever two residuals are computed; the factors are
-    renewed when rho would reach ``max_rho`` or refinement does not converge.
+    renewed when rho would reach ``max_rho`` or refinement does not converge. Shared by the
+    single wheel and the train (:mod:`fst_ros.vehicle.train_online`): ``kern`` provides
+    ``residual(ops, F) -> (r, HF)``, ``factor(*ops)``, ``solve_lu(lu, r)``, ``rail(ops, F)``,
+    ``rhs`` and the force scale ``W_ref`` (N) of the tolerance; ``ops`` are its operators at
+    this speed.
     """
-    B, w, V = kern.operators(speed)
     F = _initial_guess(kern, state, speed)
-    tol = config.refine_tol * kern.W
+    tol = config.refine_tol * kern.W_ref
     done = False
     iters = 0
     if state.lu is not None:
         dist = abs(speed - state.lu_speed)
         rho = state.rho * dist / state.rho_dist if state.rho_dist else 0.0
         if rho < config.max_rho:
-            r, HF = _residual(kern, B, w, V, F)
+            r, HF = kern.residual(ops, F)
             iters, err = 1, np.abs(r).max()
             done = err <= tol
             while not done and iters <= config.max_refine:
                 F = F + kern.solve_lu(state.lu, r)
-                r, HF = _residual(kern, B, w, V, F)
+                r, HF = kern.residual(ops, F)
                 iters += 1
                 new = np.abs(r).max()
                 if dist > 0.0 and err > 0.0:
@@ -247,12 +259,18 @@ def _solve(kern, state, config, speed):
                 err = new
     state.n_refinements += iters
     if not done:
-        state.lu = kern.factor(B, w, V)
+        state.lu = kern.factor(*ops)
         state.lu_speed = speed
         state.rho, state.rho_dist = 0.0, 0.0
         state.n_factorisations += 1
         F = kern.solve_lu(state.lu, kern.rhs)
-        HF = kern.apply_H(B, w, F)
+        HF = kern.rail(ops, F)
+    return F, HF
+
+
+def _solve(kern, state, config, speed):
+    """Re-solve the coupling at |speed| (m/s), updating ``state`` in place (:func:`refine`)."""
+    F, HF = refine(kern, state, config, speed, kern.operators(speed))
     if state.force_h is not None and state.speed != speed:
         slope = np.abs((F - state.force_h) / (speed - state.speed))
         state.speed_sensitivity = float(slope.sum() - slope[kern.S])
@@ -260,6 +278,30 @@ def _solve(kern, state, config, speed):
     state.speed, state.force_h, state.rail_h = speed, F, HF
     state.min_force = _min_force(kern, F)
     state.n_solves += 1
+
+
+def motion_flags(config, max_speed, speed):
+    """(flags, |v| to solve at): REVERSED, SPEED_CLAMPED (to ``max_speed``, m/s), STATIONARY
+    as plain ints, for a finite, not absurd, signed speed (m/s)."""
+    flags = 0                     # plain int on the hot path; Flags() once at the end
+    if speed < 0.0:
+        flags |= _REVERSED
+    v = abs(speed)
+    if v > max_speed:
+        flags |= _SPEED_CLAMPED
+        v = max_speed
+    if v < config.stationary_speed:
+        flags |= _STATIONARY
+    return flags, v
+
+
+def update_acceleration(state, config, speed, time):
+    """Filter the train's acceleration d|v|/dt (m/s^2) into ``state.accel`` from the measured
+    (unclamped) speeds of this sample and the previous one (time in s, or None)."""
+    if time is not None and state.last_time is not None and time > state.last_time:
+        dt = time - state.last_time
+        raw = (abs(speed) - abs(state.last_speed)) / dt
+        state.accel += (raw - state.accel) * dt / (config.accel_smoothing_s + dt)
 
 
 def step(kernel, state, config, speed, position, time=None):
@@ -273,20 +315,8 @@ def step(kernel, state, config, speed, position, time=None):
         return Prediction(nan, nan, nan, nan, Flags.INVALID_INPUT, False, nan)
     if abs(speed) > config.absurd_speed:
         return Prediction(nan, nan, nan, abs(speed), Flags.ABSURD_SPEED, False, nan)
-    flags = 0                     # plain int on the hot path; Flags() once at the end
-    if speed < 0.0:
-        flags |= _REVERSED
-    v = abs(speed)
-    if v > kernel.speeds[-1]:
-        flags |= _SPEED_CLAMPED
-        v = kernel.speeds[-1]
-    if v < config.stationary_speed:
-        flags |= _STATIONARY
-    if time is not None and state.last_time is not None and time > state.last_time:
-        # the train's acceleration, from the measured (unclamped) speeds of both samples
-        dt = time - state.last_time
-        raw = (abs(speed) - abs(state.last_speed)) / dt
-        state.accel += (raw - state.accel) * dt / (config.accel_smoothing_s + dt)
+    flags, v = motion_flags(config, kernel.speeds[-1], speed)
+    update_acceleration(state, config, speed, time)
     resolved = state.speed is None or abs(v - state.speed) > config.speed_tol
     if resolved:
         _solve(kernel, state, config, v)
@@ -311,20 +341,24 @@ def step(kernel, state, config, speed, position, time=None):
 class OnlineSolver:
     """Stateful wrapper of :func:`step` around one :class:`HarmonicTable`."""
 
+    _kernel_class = _Kernel
+    _state_class = SolverState
+    _step = staticmethod(step)
+
     def __init__(self, table, config=None):
         self.table = table
         self.config = config or SolverConfig()
-        self.kernel = _Kernel(table)
-        self.state = SolverState()
+        self.kernel = self._kernel_class(table)
+        self.state = self._state_class()
 
     def update(self, speed, position, time=None):
         """Prediction for a (speed m/s, chainage m, optional time s) sample."""
-        return step(self.kernel, self.state, self.config, float(speed), float(position),
-                    None if time is None else float(time))
+        return self._step(self.kernel, self.state, self.config, float(speed), float(position),
+                          None if time is None else float(time))
 
     def reset(self):
         """Forget the current solution (next update re-solves from scratch)."""
-        self.state = SolverState()
+        self.state = self._state_class()
 
     def reset_motion(self):
         """Forget the motion history (previous time and speed, filtered acceleration), e.g.

@@ -29,7 +29,8 @@ from fst_ros import hermite
 from fst_ros.track.cross import assemble
 from fst_ros.vehicle.coupling import harmonic_frequencies
 from fst_ros.vehicle.multibody import ModalContactStiffness
-from fst_ros.vehicle.online import Flags, SolverConfig, _phase
+from fst_ros.vehicle.online import (Flags, OnlineSolver, _phase, motion_flags, refine,
+                                    update_acceleration)
 from fst_ros.vehicle.train_coupling import block_matrix
 
 _REVERSED, _SPEED_CLAMPED, _STATIONARY = int(Flags.REVERSED), int(Flags.SPEED_CLAMPED), \
@@ -137,6 +138,7 @@ class TrainKernel:
             len(parts[0]), 4, self.N * self.N))
         self.W = self.model.static_loads.astype(float)
         self.Wmax = float(self.W.max())
+        self.W_ref = self.Wmax          # force scale of the refinement tolerance (N)
         self.rhs = np.zeros((self.n, self.m), dtype=complex)
         self.rhs[:, self.S] = self.W
         self.rhs = self.rhs.ravel()
@@ -221,6 +223,14 @@ class TrainKernel:
         x, info = self.getrs(lu[0], lu[1], r)
         return x
 
+    def residual(self, ops, F):
+        """(W_s e0 - A F, H F) at the operators ``ops`` = (H(v), V) (online.refine)."""
+        return _residual(self, *ops, F)
+
+    def rail(self, ops, F):
+        """H F (m): the rail displacement harmonics under every wheelset."""
+        return ops[0] @ F
+
 
 def _residual(kern, Hv, V, F):
     HF = Hv @ F
@@ -240,43 +250,8 @@ def _min_forces(kern, F):
 
 
 def _solve(kern, state, config, speed):
-    """Re-solve the coupling at |speed| (m/s) (the refinement of online._solve)."""
-    Hv, V = kern.operators(speed)
-    if state.force_h is None:
-        F = kern.rhs.copy()
-    elif state.prev_force_h is None or state.prev_speed == state.speed:
-        F = state.force_h
-    else:
-        F = state.force_h + (state.force_h - state.prev_force_h) * (
-            (speed - state.speed) / (state.speed - state.prev_speed))
-    tol = config.refine_tol * kern.Wmax
-    done, iters = False, 0
-    if state.lu is not None:
-        dist = abs(speed - state.lu_speed)
-        rho = state.rho * dist / state.rho_dist if state.rho_dist else 0.0
-        if rho < config.max_rho:
-            r, HF = _residual(kern, Hv, V, F)
-            iters, err = 1, np.abs(r).max()
-            done = err <= tol
-            while not done and iters <= config.max_refine:
-                F = F + kern.solve_lu(state.lu, r)
-                r, HF = _residual(kern, Hv, V, F)
-                iters += 1
-                new = np.abs(r).max()
-                if dist > 0.0 and err > 0.0:
-                    state.rho, state.rho_dist = new / err, dist
-                done = new <= tol
-                if new >= config.max_rho * err:
-                    break
-                err = new
-    state.n_refinements += iters
-    if not done:
-        state.lu = kern.factor(Hv, V)
-        state.lu_speed = speed
-        state.rho, state.rho_dist = 0.0, 0.0
-        state.n_factorisations += 1
-        F = kern.solve_lu(state.lu, kern.rhs)
-        HF = Hv @ F
+    """Re-solve the coupling at |speed| (m/s): :func:`fst_ros.vehicle.online.refine`."""
+    F, HF = refine(kern, state, config, speed, kern.operators(speed))
     if state.force_h is not None and state.speed != speed:
         slope = np.abs((F - state.force_h) / (speed - state.speed)).reshape(kern.n, kern.m)
         state.speed_sensitivity = slope.sum(axis=1) - slope[:, kern.zero]
@@ -299,19 +274,8 @@ def train_step(kernel, state, config, speed, position, time=None):
     if abs(speed) > config.absurd_speed:
         nan = np.full(n, math.nan)
         return TrainPrediction(nan, nan, math.nan, abs(speed), Flags.ABSURD_SPEED, False, nan)
-    flags = 0
-    v = abs(speed)
-    if speed < 0.0:
-        flags |= _REVERSED
-    if v > kernel.speeds[-1]:
-        flags |= _SPEED_CLAMPED
-        v = kernel.speeds[-1]
-    if v < config.stationary_speed:
-        flags |= _STATIONARY
-    if time is not None and state.last_time is not None and time > state.last_time:
-        dt = time - state.last_time
-        raw = (abs(speed) - abs(state.last_speed)) / dt
-        state.accel += (raw - state.accel) * dt / (config.accel_smoothing_s + dt)
+    flags, v = motion_flags(config, kernel.speeds[-1], speed)
+    update_acceleration(state, config, speed, time)
     resolved = state.speed is None or abs(v - state.speed) > config.speed_tol
     if resolved:
         _solve(kernel, state, config, v)
@@ -343,25 +307,11 @@ def train_step(kernel, state, config, speed, position, time=None):
     return TrainPrediction(forces, rails, s, state.speed, Flags(flags), resolved, mins, qs)
 
 
-class TrainOnlineSolver:
-    """Stateful wrapper of :func:`train_step` around one TrainTable (as OnlineSolver)."""
+class TrainOnlineSolver(OnlineSolver):
+    """Stateful wrapper of :func:`train_step` around one TrainTable (as OnlineSolver):
+    ``update(speed m/s, chainage of wheelset 1 m, optional time s)`` returns a
+    :class:`TrainPrediction`."""
 
-    def __init__(self, table, config=None):
-        self.table = table
-        self.config = config or SolverConfig()
-        self.kernel = TrainKernel(table)
-        self.state = TrainSolverState()
-
-    def update(self, speed, position, time=None):
-        """TrainPrediction for a (speed m/s, chainage of wheelset 1 m, optional time s)."""
-        return train_step(self.kernel, self.state, self.config, float(speed), float(position),
-                          None if time is None else float(time))
-
-    def reset(self):
-        """Forget the current solution."""
-        self.state = TrainSolverState()
-
-    def reset_motion(self):
-        """Forget the motion history; keep the solution."""
-        st = self.state
-        st.last_speed, st.last_time, st.accel = None, None, 0.0
+    _kernel_class = TrainKernel
+    _state_class = TrainSolverState
+    _step = staticmethod(train_step)
