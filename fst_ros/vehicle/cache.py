@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from fst_ros.vehicle.table import (DEFAULT_CHECK_EVERY, HarmonicTable, TableError, build_table,
-                                   table_key)
+from fst_ros.vehicle.grid import load_or_build
+from fst_ros.vehicle.table import DEFAULT_CHECK_EVERY, HarmonicTable, build_table, table_key
 
 
 def cache_dir():
@@ -57,20 +57,9 @@ def get_or_build(track, vehicle, speeds, *, S='auto', tol=1e-4, path=None, setti
     cached = path is None
     path = cached_table_path(track, vehicle, speeds, S, tol, settings=settings,
                              check_every=check_every) if cached else Path(path)
-    try:
-        table = HarmonicTable.load(path, track=track, vehicle=vehicle)
-        if cached and table.meta.get('table_key') != key:
-            raise TableError(f'the cached table was built for another request (fst_ros '
-                             f'{table.fst_ros_version}, quadrature '
-                             f'{table.meta.get("quadrature")}, check_every '
-                             f'{table.meta.get("check_every")})')
-        log(f'loaded {path}: {table.describe()}')
-        return table, path
-    except TableError as exc:
-        if path.exists():
-            log(f'rebuilding {path}: {exc}')
-    table = build_table(track, vehicle, speeds, S=S, tol=tol, settings=settings,
-                        check_every=check_every, workers=workers, progress=progress)
-    table.save(path)
-    log(f'built {path} in {table.meta["build_seconds"]:.1f} s: {table.describe()}')
-    return table, path
+    return load_or_build(
+        path, cached=cached, key=key, log=log,
+        load=lambda p: HarmonicTable.load(p, track=track, vehicle=vehicle),
+        build=lambda: build_table(track, vehicle, speeds, S=S, tol=tol, settings=settings,
+                                  check_every=check_every, workers=workers,
+                                  progress=progress))

@@ -62,18 +62,16 @@ import hashlib
 import json
 import math
 import time
-import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-import fst_ros
-from fst_ros import hermite
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings, harmonic_receptance
 from fst_ros.track.sweep import receptance_sweep
 from fst_ros.vehicle.coupling import solve_periodic, truncation_errors
+from fst_ros.vehicle.grid import (SpeedGridTable, TableError, read_table_file, running_version,
+                                  sha256_of, write_table_file)
 from fst_ros.vehicle.params import VehicleParams
 
 FORMAT_VERSION = 1
@@ -87,15 +85,6 @@ CHECK_POINTS = (0.5,)
 CHECK_MARGIN = 2.4
 #: version of the interpolant (tangents) and of its checks: part of the cache key
 INTERPOLANT_VERSION = 3
-
-
-def running_version():
-    """Version of the running fst_ros (``fst_ros.__version__``)."""
-    return fst_ros.__version__
-
-
-class TableError(ValueError):
-    """A harmonic table file is missing, corrupt, or does not match the expected parameters."""
 
 
 def speed_grid(max_speed, step):
@@ -171,7 +160,7 @@ def hermite_tangents(speeds, H, order=TANGENT_ORDER):
 
 
 @dataclass
-class HarmonicTable:
+class HarmonicTable(SpeedGridTable):
     """H(v) on a speed grid plus parameters and error records (see the module docstring)."""
 
     speeds: np.ndarray                 #: grid speeds, m/s, strictly increasing, speeds[0] = 0
@@ -205,16 +194,6 @@ class HarmonicTable:
         """Highest harmonic index of the table."""
         return (self.H.shape[1] - 1) // 2
 
-    @property
-    def fst_ros_version(self):
-        """fst_ros version that built the table (None if not recorded)."""
-        return self.meta.get('fst_ros_version')
-
-    @property
-    def max_speed(self):
-        """Highest grid speed (m/s)."""
-        return float(self.speeds[-1])
-
     def digest(self):
         """SHA-256 identifying this table: parameters, grid, S and the H data (cached)."""
         cached = self.__dict__.get('_digest')
@@ -235,33 +214,12 @@ class HarmonicTable:
                 f'{self.max_speed * 3.6:.1f} km/h, S={self.S}, truncation <= '
                 f'{self.truncation_errors.max():.1e} W, interpolation <= '
                 f'{self.interpolation_error:.1e} W')
-        if self.fst_ros_version is not None and self.fst_ros_version != running_version():
-            text += (f' (built by fst_ros {self.fst_ros_version}, running '
-                     f'{running_version()})')
-        return text
+        return text + self.version_note()
 
     # -- interpolation ----------------------------------------------------------------------
-    def bracket(self, speed):
-        """(i, u, h): grid interval i, position u in [0, 1] in it, its width h (m/s)."""
-        v = min(max(float(speed), 0.0), self.max_speed)
-        if self.speeds.size == 1:
-            return 0, 0.0, 0.0
-        return hermite.locate(self._speed_list, v)
-
-    def hermite_weights(self, speed):
-        """Indices and weights: H(v) = sum_k w_k B_k with B = (H_i, T_i, H_i+1, T_i+1)."""
-        i, u, h = self.bracket(speed)
-        if self.speeds.size == 1:
-            return i, np.array([1.0, 0.0, 0.0, 0.0])
-        return i, hermite.basis(float(u), h)
-
     def receptance(self, speed):
         """H(v) (m/N) by cubic Hermite interpolation in speed (clamped to the grid)."""
-        i, w = self.hermite_weights(speed)
-        if self.speeds.size == 1:
-            return self.H[0].copy()
-        return (w[0] * self.H[i] + w[1] * self.tangents[i] + w[2] * self.H[i + 1] +
-                w[3] * self.tangents[i + 1])
+        return self.interpolate(self.H, speed)
 
     # -- checks -----------------------------------------------------------------------------
     def verify(self, track=None, vehicle=None):
@@ -277,51 +235,28 @@ class HarmonicTable:
 
     # -- files ------------------------------------------------------------------------------
     def save(self, path):
-        """Write the table to ``path`` (.npz); returns the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        """Write the table to ``path`` (.npz, atomically); returns the path."""
         header = dict(format_version=FORMAT_VERSION,
                       fst_ros_version=self.fst_ros_version or running_version(),
                       track=self.track.to_dict(), vehicle=self.vehicle.to_dict(),
                       track_digest=self.track.digest(), vehicle_digest=self.vehicle.digest(),
                       S=self.S, interpolation_error=self.interpolation_error,
                       interpolation_displacement_error=self.interpolation_displacement_error,
-                      h_sha256=hashlib.sha256(np.ascontiguousarray(self.H).tobytes())
-                      .hexdigest(), meta=self.meta)
-        tmp = path.with_name(path.name + '.partial')
-        with open(tmp, 'wb') as fh:
-            np.savez(fh, header=np.array(json.dumps(header, sort_keys=True)),
-                     speeds=self.speeds, H=self.H, quadrature_errors=self.quadrature_errors,
-                     truncation_errors=self.truncation_errors,
-                     interpolation_checks=self.interpolation_checks)
-        tmp.replace(path)           # atomic: a crash never leaves a half-written table
-        return path
+                      h_sha256=sha256_of(self.H), meta=self.meta)
+        return write_table_file(path, header, speeds=self.speeds, H=self.H,
+                                quadrature_errors=self.quadrature_errors,
+                                truncation_errors=self.truncation_errors,
+                                interpolation_checks=self.interpolation_checks)
 
     @classmethod
     def load(cls, path, *, track=None, vehicle=None):
         """Read and validate a table file; optionally verify it against parameters."""
-        path = Path(path)
-        if not path.is_file():
-            raise TableError(f'{path}: no such table file')
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError) as exc:
-            raise TableError(f'{path}: not a readable table (truncated or corrupt?): '
-                             f'{exc}') from None
-        missing = {'header', 'speeds', 'H', 'quadrature_errors', 'truncation_errors',
-                   'interpolation_checks'} - set(arrays)
-        if missing:
-            raise TableError(f'{path}: missing arrays {sorted(missing)}')
-        try:
-            header = json.loads(str(arrays['header']))
-        except json.JSONDecodeError as exc:
-            raise TableError(f'{path}: corrupt header: {exc}') from None
+        arrays, header = read_table_file(path, ('speeds', 'H', 'quadrature_errors',
+                                                'truncation_errors', 'interpolation_checks'))
         if header.get('format_version') != FORMAT_VERSION:
             raise TableError(f'{path}: format version {header.get("format_version")}, this '
                              f'fst_ros reads version {FORMAT_VERSION}; rebuild the table')
-        if hashlib.sha256(np.ascontiguousarray(arrays['H']).tobytes()).hexdigest() != \
-                header.get('h_sha256'):
+        if sha256_of(arrays['H']) != header.get('h_sha256'):
             raise TableError(f'{path}: H data does not match its checksum (corrupt file)')
         try:
             tr = TrackParams.from_dict(header['track'], source=f'{path} header')

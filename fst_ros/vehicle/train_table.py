@@ -22,21 +22,21 @@ import dataclasses
 import hashlib
 import json
 import time
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from fst_ros import hermite
 from fst_ros.track.cross import assemble, offset_differences
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings
 from fst_ros.track.sweep import receptance_sweep
+from fst_ros.vehicle.grid import (SpeedGridTable, TableError, load_or_build, read_table_file,
+                                  running_version, sha256_of, write_table_file)
 from fst_ros.vehicle.params import TrainParams, VehicleParams
 from fst_ros.vehicle.table import (CHECK_MARGIN, CHECK_POINTS, DEFAULT_CHECK_EVERY,
-                                   INTERPOLANT_VERSION, TANGENT_ORDER, TableError, _check_grid,
-                                   check_speeds, hermite_tangents, running_version)
+                                   INTERPOLANT_VERSION, TANGENT_ORDER, _check_grid, check_speeds,
+                                   hermite_tangents)
 from fst_ros.vehicle.train import VehicleModel
 from fst_ros.vehicle.train_coupling import (central_blocks, delta_S, solve_train,
                                             truncation_errors)
@@ -48,7 +48,7 @@ _PARAMS = {'train': TrainParams, 'half_vehicle': VehicleParams}
 
 
 @dataclass
-class TrainTable:
+class TrainTable(SpeedGridTable):
     """Offset receptances H_d(v) of a vehicle on a speed grid plus parameters and errors."""
 
     speeds: np.ndarray                 #: grid speeds, m/s, strictly increasing, from 0
@@ -95,16 +95,6 @@ class TrainTable:
         """Number of wheelsets."""
         return self.model.n_wheelsets
 
-    @property
-    def max_speed(self):
-        """Highest grid speed (m/s)."""
-        return float(self.speeds[-1])
-
-    @property
-    def fst_ros_version(self):
-        """fst_ros version that built the table (None if not recorded)."""
-        return self.meta.get('fst_ros_version')
-
     def digest(self):
         """SHA-256 of the parameters, the grid, S and the data (cached)."""
         cached = self.__dict__.get('_digest')
@@ -124,26 +114,12 @@ class TrainTable:
                 f'{self.max_speed * 3.6:.1f} km/h, S={self.S}, truncation <= '
                 f'{self.truncation_errors.max():.1e} W, interpolation <= '
                 f'{self.interpolation_error:.1e} W')
-        if self.fst_ros_version not in (None, running_version()):
-            text += f' (built by fst_ros {self.fst_ros_version}, running {running_version()})'
-        return text
+        return text + self.version_note()
 
     # -- interpolation ----------------------------------------------------------------------
-    def hermite_weights(self, speed):
-        """(interval i, weights (4,)) of the cubic Hermite interpolant at speed (m/s)."""
-        if self.speeds.size == 1:
-            return 0, np.array([1.0, 0.0, 0.0, 0.0])
-        v = min(max(float(speed), 0.0), self.max_speed)
-        i, u, h = hermite.locate(self._speed_list, v)
-        return i, hermite.basis(float(u), h)
-
     def offset_receptances(self, speed):
         """H_d(v) (m/N) by cubic Hermite interpolation in speed (clamped to the grid)."""
-        i, w = self.hermite_weights(speed)
-        if self.speeds.size == 1:
-            return self.H_d[0].copy()
-        return (w[0] * self.H_d[i] + w[1] * self.tangents[i] + w[2] * self.H_d[i + 1] +
-                w[3] * self.tangents[i + 1])
+        return self.interpolate(self.H_d, speed)
 
     def cross(self, speed):
         """Interpolated cross-receptance blocks H_jk(v), (n, n, 2S+1, 2S+1) m/N."""
@@ -169,8 +145,6 @@ class TrainTable:
     # -- files ------------------------------------------------------------------------------
     def save(self, path):
         """Write the table to ``path`` (.npz, atomically); returns the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         header = dict(kind=KIND, format_version=FORMAT_VERSION,
                       fst_ros_version=self.fst_ros_version or running_version(),
                       track=self.track.to_dict(), vehicle_kind=self.model.kind,
@@ -178,29 +152,16 @@ class TrainTable:
                       vehicle_digest=self.vehicle.digest(), S=self.S,
                       interpolation_error=self.interpolation_error,
                       interpolation_displacement_error=self.interpolation_displacement_error,
-                      h_sha256=_sha(self.H_d), meta=self.meta)
-        tmp = path.with_name(path.name + '.partial')
-        with open(tmp, 'wb') as fh:
-            np.savez(fh, header=np.array(json.dumps(header, sort_keys=True)),
-                     speeds=self.speeds, H_d=self.H_d, quadrature_errors=self.quadrature_errors,
-                     truncation_errors=self.truncation_errors,
-                     interpolation_checks=self.interpolation_checks)
-        tmp.replace(path)
-        return path
+                      h_sha256=sha256_of(self.H_d), meta=self.meta)
+        return write_table_file(path, header, speeds=self.speeds, H_d=self.H_d,
+                                quadrature_errors=self.quadrature_errors,
+                                truncation_errors=self.truncation_errors,
+                                interpolation_checks=self.interpolation_checks)
 
     @classmethod
     def load(cls, path, *, track=None, vehicle=None):
         """Read and validate a train table file; optionally verify it against parameters."""
-        path = Path(path)
-        if not path.is_file():
-            raise TableError(f'{path}: no such table file')
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-            header = json.loads(str(arrays['header']))
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError) as exc:
-            raise TableError(f'{path}: not a readable table (truncated or corrupt?): '
-                             f'{exc}') from None
+        arrays, header = read_table_file(path, ())
         if header.get('kind') != KIND:
             raise TableError(f'{path}: not a train table (a single-wheel table? use it with '
                              f'the half vehicle, or build one with fst-precompute --train)')
@@ -211,7 +172,7 @@ class TrainTable:
                    'interpolation_checks'} - set(arrays)
         if missing:
             raise TableError(f'{path}: missing arrays {sorted(missing)}')
-        if _sha(arrays['H_d']) != header.get('h_sha256'):
+        if sha256_of(arrays['H_d']) != header.get('h_sha256'):
             raise TableError(f'{path}: H data does not match its checksum (corrupt file)')
         try:
             tr = TrackParams.from_dict(header['track'], source=f'{path} header')
@@ -233,10 +194,6 @@ class TrainTable:
             raise TableError(f'{path}: parameter digests do not match the stored parameters')
         table.verify(track, vehicle)
         return table
-
-
-def _sha(a):
-    return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -395,20 +352,13 @@ def get_or_build_train_table(track, vehicle, speeds, *, S='auto', tol=1e-4, path
     cached = path is None
     path = cached_train_table_path(track, vehicle, speeds, S, tol, settings=settings,
                                    check_every=check_every) if cached else Path(path)
-    try:
-        table = TrainTable.load(path, track=track, vehicle=VehicleModel.from_params(vehicle))
-        if cached and table.meta.get('table_key') != key:
-            raise TableError('the cached table was built for another request')
-        log(f'loaded {path}: {table.describe()}')
-        return table, path
-    except TableError as exc:
-        if path.exists():
-            log(f'rebuilding {path}: {exc}')
-    table = build_train_table(track, vehicle, speeds, S=S, tol=tol, settings=settings,
-                              check_every=check_every, workers=workers, progress=progress)
-    table.save(path)
-    log(f'built {path} in {table.meta["build_seconds"]:.1f} s: {table.describe()}')
-    return table, path
+    model = VehicleModel.from_params(vehicle)
+    return load_or_build(
+        path, cached=cached, key=key, log=log,
+        load=lambda p: TrainTable.load(p, track=track, vehicle=model),
+        build=lambda: build_train_table(track, vehicle, speeds, S=S, tol=tol, settings=settings,
+                                        check_every=check_every, workers=workers,
+                                        progress=progress))
 
 
 __all__ = ['FORMAT_VERSION', 'KIND', 'TrainTable', 'build_train_table', 'cached_train_table_path',
