@@ -26,12 +26,18 @@ import numpy as np
 from scipy.linalg import get_lapack_funcs
 
 from fst_ros import hermite
+from fst_ros.paramset import ParameterError
 from fst_ros.track.cross import assemble
 from fst_ros.vehicle.coupling import harmonic_frequencies
 from fst_ros.vehicle.multibody import ModalContactStiffness
 from fst_ros.vehicle.online import (Flags, OnlineSolver, _phase, motion_flags, refine,
                                     update_acceleration)
 from fst_ros.vehicle.train_coupling import block_matrix
+
+#: largest memory (bytes) the dense interpolation blocks of a train kernel may take: they grow
+#: as (speeds x wheelsets x harmonics)^2 (the reference car on 0-120 km/h: 54 MB; three cars:
+#: 0.5 GB); beyond it the kernel refuses the table with a ParameterError
+MAX_KERNEL_BYTES = 2 ** 31
 
 _REVERSED, _SPEED_CLAMPED, _STATIONARY = int(Flags.REVERSED), int(Flags.SPEED_CLAMPED), \
     int(Flags.STATIONARY)
@@ -125,6 +131,13 @@ class TrainKernel:
         self.L = table.track.L
         self.kH = self.model.kH
         L = self.L
+        need = 4 * max(1, table.speeds.size - 1) * self.N ** 2 * 16 * 1.5   # + assembly
+        if need > MAX_KERNEL_BYTES:
+            raise ParameterError(
+                f'the online solver of {self.n} wheelsets at S={self.S} on {table.speeds.size} '
+                f'speeds would need {need / 2 ** 30:.1f} GiB (limit '
+                f'{MAX_KERNEL_BYTES / 2 ** 30:.1f} GiB): use fewer cars, fewer table speeds '
+                f'(table_step_kmh, table_max_speed_kmh) or a larger table_tolerance')
         big = np.stack([block_matrix(assemble(H, table.index, self.model.offsets, L))
                         for H in table.H_d])
         tan = np.stack([block_matrix(assemble(T, table.index, self.model.offsets, L))

@@ -138,3 +138,12 @@ def test_slowest_decay_time_of_the_half_vehicle_is_2M1_over_cu(vehicle, car):
     tau = slowest_decay_time(VehicleModel.from_params(vehicle))
     assert math.isclose(tau, 2 * vehicle.M1 / vehicle.cu, rel_tol=1e-9)
     assert 0.5 < slowest_decay_time(VehicleModel.from_params(car)) < 5.0
+
+
+def test_a_train_too_large_for_the_online_solver_is_a_clear_error(car_table, monkeypatch):
+    import fst_ros.vehicle.train_online as to
+    from fst_ros.paramset import ParameterError
+    monkeypatch.setattr(to, 'MAX_KERNEL_BYTES', 10 * 2 ** 20)
+    with pytest.raises(ParameterError, match=r'4 wheelsets at S=10 on 31 speeds would need '
+                                             r'0\.\d GiB .*fewer cars'):
+        TrainOnlineSolver(car_table)
