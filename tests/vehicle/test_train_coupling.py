@@ -99,7 +99,8 @@ def _two_half_vehicles(vehicle, gap):
 @pytest.mark.slow
 def test_wheelsets_1km_apart_do_not_interact(track, vehicle):
     """Each of two half vehicles 1 km apart (one of them 1000 m = 166 2/3 slabs behind,
-    so on another slab phase) reproduces the isolated result within 1e-6 W."""
+    so on another slab phase) reproduces the isolated result: required within 1e-6 W,
+    measured 3.9e-13 W (the cross-receptance at 1 km is quadrature noise, 1.5e-11 of max |H|)."""
     v = 80 / 3.6
     S = 11
     two = solve_train(_two_half_vehicles(vehicle, 1000.0),
@@ -107,9 +108,9 @@ def test_wheelsets_1km_apart_do_not_interact(track, vehicle):
     iso = solve_periodic(vehicle, pf.harmonic_receptance(track, v, S).value[0], v, track.L)
     s = iso.phase_grid()
     W = vehicle.weight
-    assert np.abs(two.contact_force(s)[0] - iso.contact_force(s)).max() <= 1e-6 * W
+    assert np.abs(two.contact_force(s)[0] - iso.contact_force(s)).max() <= 1.2e-12 * W
     assert np.abs(two.contact_force(s)[1] -
-                  iso.contact_force(np.mod(s - 1000.0, track.L))).max() <= 1e-6 * W
+                  iso.contact_force(np.mod(s - 1000.0, track.L))).max() <= 1.2e-12 * W
 
 
 def test_standstill_is_the_superposition_of_static_influence_lines(track, car):
