@@ -33,12 +33,14 @@ from fst_ros.vehicle.train import VehicleModel
 
 
 def contact_stiffness_harmonics(model, speed, L, S):
-    """V(w_n) (N/m) for n = -S..S, shape (2S+1, n_w, n_w); exactly 0 at n = 0 when the
-    vehicle is statically determinate (V(0) is rounded to 0 below 1e-9 N/m)."""
+    """V(w_n) (N/m) for n = -S..S, shape (2S+1, n_w, n_w). At w = 0 (n = 0, and every n at
+    v = 0) it is the static condensed stiffness, exactly 0 for a statically determinate
+    vehicle: entries below 1e-9 N/m there are round-off and set to 0."""
     V = model.contact_stiffness(harmonic_frequencies(speed, L, S))
-    if speed == 0.0:
-        V = np.zeros_like(V)
-    V[S][np.abs(V[S]) < 1e-9] = 0.0
+    static = [S] if speed > 0.0 else slice(None)
+    Vs = V[static]
+    Vs[np.abs(Vs) < 1e-9] = 0.0
+    V[static] = Vs
     return V
 
 

@@ -161,7 +161,10 @@ class TrainKernel:
         self.omega_per_speed = harmonic_frequencies(1.0, L, self.S)
         self.phase_per_m = 2j * math.pi * np.arange(-self.S, self.S + 1) / L
         self.offsets = self.model.offsets
-        self.perm = self.model.reversed_order()
+        try:                      # every train of identical symmetric cars is mirror symmetric
+            self.perm = self.model.reversed_order()
+        except ValueError:        # a custom asymmetric vehicle: forward travel only
+            self.perm = None
         self.tau = slowest_decay_time(self.model)
         self.zero = self.S
         self._modal = None
@@ -192,13 +195,16 @@ class TrainKernel:
         return i, hermite.basis(float(u), h)
 
     def contact_stiffness(self, speed):
-        """V(w_n) (N/m), (2S+1, n, n), with V(0) = 0 for the static harmonic.
+        """V(w_n) (N/m), (2S+1, n, n); at w = 0 the static condensed stiffness (0 for a
+        statically determinate vehicle, round-off below 1e-9 N/m set to 0).
 
         The modal form of :class:`~fst_ros.vehicle.multibody.ModalContactStiffness` at the
         harmonics w_n = n w_1 (n = 0..S; V(-w) = conj V(w)), with the powers n^k precomputed.
         """
-        if speed == 0.0:
-            return np.zeros((self.m, self.n, self.n), dtype=complex)
+        if speed == 0.0:                     # every harmonic at w = 0: the static stiffness
+            V0 = self.V(np.zeros(1)) if self._modal is None else self._modal[-1]
+            V0 = np.where(np.abs(V0) < 1e-9, 0.0, V0)
+            return np.repeat(V0, self.m, axis=0)
         if self._modal is None:
             half = self.V(self.omega_per_speed[self.zero:] * speed)
             half[0][np.abs(half[0]) < 1e-9] = 0.0
@@ -295,6 +301,9 @@ def train_step(kernel, state, config, speed, position, time=None):
     F = state.force_h.reshape(n, kernel.m)
     Y = state.rail_h.reshape(n, kernel.m)
     if speed < 0.0:
+        if kernel.perm is None:
+            raise ValueError('the vehicle is not mirror symmetric: travel towards decreasing '
+                             'chainage is not defined for it')
         lead = position + kernel.offsets[kernel.perm[0]]
         s = _phase(config, kernel.L, lead, speed)
     else:

@@ -161,3 +161,37 @@ def test_hertz_contact_per_wheelset(track, car, vehicle):
     a = solve_periodic(vehicle.replace(kH=1.4e9), H1, v, track.L)
     b = solve_train(vehicle.replace(kH=1.4e9), H1[None, None], v, track.L)
     assert np.abs(a.force - b.force[0]).max() <= 1e-14 * vehicle.weight
+
+
+@pytest.mark.parametrize('speed', [0.0, 20.0])
+def test_statically_indeterminate_vehicle_balances_its_weight(track, vehicle, speed):
+    """A rigid body on three wheelsets (indeterminate: V(0) != 0, the mean forces depend on
+    the track): the mean contact forces carry the weight and its moment exactly, at rest and
+    moving, and differ from the rigid-support static loads."""
+    xs = (3.0, 0.0, -3.5)
+    bodies = [Body('body', 20000.0, 0.0, 1.0e5)] + [Body(f'w{j}', 1000.0, x)
+                                                   for j, x in enumerate(xs)]
+    links = [Link('body', f'w{j}', x, 1.0e6, 1.0e4) for j, x in enumerate(xs)]
+    asm = Assembly(bodies, links, [f'w{j}' for j in range(3)], 9.81)
+    model = VehicleModel(vehicle, asm, np.array(xs) - xs[0], None)
+    assert np.abs(model.contact_stiffness([0.0])).max() > 1e4       # indeterminate
+    H = cross_receptance(track, speed, 8, model.offsets).value
+    sol = solve_train(model, H, speed, track.L)
+    mean = sol.force[:, sol.S].real
+    W = 23000.0 * 9.81
+    assert abs(mean.sum() - W) <= 1e-9 * W
+    moment = 1000.0 * 9.81 * sum(xs)
+    assert abs(mean @ np.array(xs) - moment) <= 1e-9 * W
+    assert np.abs(mean - model.static_loads).max() > 1.0            # the track matters
+    # the online solver's static stiffness and modal V(w) agree with the coupling's
+    from fst_ros.vehicle.table import speed_grid
+    from fst_ros.vehicle.train_online import TrainOnlineSolver
+    from fst_ros.vehicle.train_table import build_train_table
+    table = build_train_table(track, model, speed_grid(max(speed, 1.0) * 2, max(speed, 1.0)),
+                              S=8, workers=1)
+    online = TrainOnlineSolver(table)
+    direct = solve_train(model, table.cross(speed), speed, track.L)
+    p = online.update(speed, 600.0 + 1.3)
+    assert np.abs(p.forces - direct.contact_force(1.3)).max() <= 1e-6
+    with pytest.raises(ValueError, match='not mirror symmetric'):
+        online.update(-speed - 0.5, 600.0)
