@@ -167,8 +167,8 @@ class TrainKernel:
             self.perm = None
         self.tau = slowest_decay_time(self.model)
         self.zero = self.S
-        self._modal = None
-        # V(w) by the modal form, checked against the direct condensation once
+        # V(w_n) by the modal form (powers n^k precomputed), checked against the direct
+        # condensation once below; the direct one if they disagree
         modal = ModalContactStiffness(self.model.assembly)
         idx = np.arange(1, self.S + 1, dtype=float)[:, None]               # n = 1..S
         nc = self.n
@@ -178,7 +178,6 @@ class TrainKernel:
         self._modal = (modal.lam[None, :], np.concatenate([modal.T, poly]), idx ** np.arange(5),
                        idx, V0)
         self.V = modal
-        # checked against the direct condensation once; the direct one if it disagrees
         v_top = max(self.speeds[-1], 1.0)
         for v in (v_top, v_top / 97.0):
             direct = self.model.contact_stiffness(self.omega_per_speed * v)
