@@ -100,6 +100,7 @@ class TrainSolverState:
     last_time: float | None = None
     accel: float = 0.0
     speed_sensitivity: np.ndarray | None = None   #: (n_w,) sum_n!=0 |dF_n/dv|, N per m/s
+    series: np.ndarray | None = None     #: (2 n_w, 2S+1): force_h and rail_h stacked
     stats: dict = field(default_factory=dict)
 
 
@@ -259,7 +260,8 @@ def _residual(kern, Hv, V, F):
 def _min_forces(kern, F):
     """(n,) minimum force over the slab period (N): cheap bound first, grid if needed."""
     Fh = F.reshape(kern.n, kern.m)
-    bound = kern.W - (np.abs(Fh).sum(axis=1) - np.abs(Fh[:, kern.zero]))
+    a = np.abs(Fh)
+    bound = kern.W - a.sum(axis=1) + a[:, kern.zero]
     if (bound > 0.0).all():
         return bound
     s = np.linspace(0.0, kern.L, 8 * kern.m, endpoint=False)
@@ -275,6 +277,8 @@ def _solve(kern, state, config, speed):
         state.speed_sensitivity = slope.sum(axis=1) - slope[:, kern.zero]
     state.prev_speed, state.prev_force_h = state.speed, state.force_h
     state.speed, state.force_h, state.rail_h = speed, F, HF
+    # force and rail harmonics stacked (2n, m): one product per update evaluates both
+    state.series = np.concatenate([F, HF]).reshape(2 * kern.n, kern.m)
     state.min_force = _min_forces(kern, F)
     state.n_solves += 1
 
@@ -297,8 +301,6 @@ def train_step(kernel, state, config, speed, position, time=None):
     resolved = state.speed is None or abs(v - state.speed) > config.speed_tol
     if resolved:
         _solve(kernel, state, config, v)
-    F = state.force_h.reshape(n, kernel.m)
-    Y = state.rail_h.reshape(n, kernel.m)
     if speed < 0.0:
         if kernel.perm is None:
             raise ValueError('the vehicle is not mirror symmetric: travel towards decreasing '
@@ -307,9 +309,8 @@ def train_step(kernel, state, config, speed, position, time=None):
         s = _phase(config, kernel.L, lead, speed)
     else:
         s = _phase(config, kernel.L, position, speed)
-    e = np.exp(kernel.phase_per_m * s)
-    forces = (F @ e).real
-    rails = (Y @ e).real
+    values = (state.series @ np.exp(kernel.phase_per_m * s)).real
+    forces, rails = values[:n], values[n:]
     mins = state.min_force
     if speed < 0.0:                      # forward order m is physical wheelset perm[m]
         out = np.empty((3, n))
