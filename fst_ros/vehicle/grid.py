@@ -34,9 +34,39 @@ def sha256_of(array):
     return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()
 
 
+def check_grid(speeds):
+    """Raise TableError unless ``speeds`` (m/s) is a non-empty, finite, strictly increasing
+    1-D grid starting at 0 (a stopped train)."""
+    if speeds.ndim != 1 or speeds.size < 1:
+        raise TableError('the speed grid must be a non-empty 1-D array')
+    if not np.isfinite(speeds).all():
+        raise TableError('the speed grid contains NaN or inf')
+    if speeds[0] != 0.0:
+        raise TableError(f'the speed grid must start at 0 m/s (a stopped train), starts at '
+                         f'{speeds[0]}')
+    if speeds.size > 1 and not np.all(np.diff(speeds) > 0):
+        bad = int(np.flatnonzero(np.diff(speeds) <= 0)[0])
+        raise TableError(f'the speed grid is not strictly increasing at index {bad + 1} '
+                         f'({speeds[bad]} -> {speeds[bad + 1]} m/s)')
+
+
 class SpeedGridTable:
     """Mixin of the tables: ``speeds`` (m/s, from 0, increasing) and ``_speed_list`` (the same
     as a list, for :func:`fst_ros.hermite.locate`), ``meta``, ``tangents``."""
+
+    def _checked(self, name, values, lead):
+        """``values`` as complex, checked: the grid (:func:`check_grid`), shape ``lead`` +
+        (2S+1, 2S+1) with ``lead[0]`` the number of speeds, finite; TableError otherwise."""
+        check_grid(self.speeds)
+        values = np.asarray(values, dtype=complex)
+        k = len(lead)
+        if values.ndim != k + 2 or values.shape[:k] != tuple(lead) or \
+                values.shape[k] != values.shape[k + 1] or values.shape[k] % 2 != 1:
+            raise TableError(f'{name} has shape {values.shape}, expected {tuple(lead)} + '
+                             f'(2S+1, 2S+1)')
+        if not np.isfinite(values).all():
+            raise TableError(f'{name} contains NaN or inf')
+        return values
 
     @property
     def max_speed(self):

@@ -70,8 +70,8 @@ from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings, harmonic_receptance
 from fst_ros.track.sweep import receptance_sweep
 from fst_ros.vehicle.coupling import solve_periodic, truncation_errors
-from fst_ros.vehicle.grid import (SpeedGridTable, TableError, read_table_file, running_version,
-                                  sha256_of, write_table_file)
+from fst_ros.vehicle.grid import (SpeedGridTable, TableError, check_grid, read_table_file,
+                                  running_version, sha256_of, write_table_file)
 from fst_ros.vehicle.params import VehicleParams
 
 FORMAT_VERSION = 1
@@ -177,14 +177,7 @@ class HarmonicTable(SpeedGridTable):
 
     def __post_init__(self):
         self.speeds = np.asarray(self.speeds, dtype=float)
-        self.H = np.asarray(self.H, dtype=complex)
-        _check_grid(self.speeds)
-        if self.H.ndim != 3 or self.H.shape[0] != self.speeds.size or \
-                self.H.shape[1] != self.H.shape[2] or self.H.shape[1] % 2 != 1:
-            raise TableError(f'H has shape {self.H.shape}, expected ({self.speeds.size}, 2S+1, '
-                             f'2S+1)')
-        if not np.isfinite(self.H).all():
-            raise TableError('H contains NaN or inf')
+        self.H = self._checked('H', self.H, (self.speeds.size,))
         self.tangents = hermite_tangents(self.speeds, self.H)
         self._speed_list = self.speeds.tolist()
 
@@ -281,20 +274,6 @@ class HarmonicTable(SpeedGridTable):
             table.meta['fst_ros_version'] = header['fst_ros_version']
         table.verify(track, vehicle)
         return table
-
-
-def _check_grid(speeds):
-    if speeds.ndim != 1 or speeds.size < 1:
-        raise TableError('the speed grid must be a non-empty 1-D array')
-    if not np.isfinite(speeds).all():
-        raise TableError('the speed grid contains NaN or inf')
-    if speeds[0] != 0.0:
-        raise TableError(f'the speed grid must start at 0 m/s (a stopped train), starts at '
-                         f'{speeds[0]}')
-    if speeds.size > 1 and not np.all(np.diff(speeds) > 0):
-        bad = int(np.flatnonzero(np.diff(speeds) <= 0)[0])
-        raise TableError(f'the speed grid is not strictly increasing at index {bad + 1} '
-                         f'({speeds[bad]} -> {speeds[bad + 1]} m/s)')
 
 
 # ---------------------------------------------------------------------------------------------
@@ -434,7 +413,7 @@ def build_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
     """
     t0 = time.time()
     speeds = np.asarray(speeds, dtype=float)
-    _check_grid(speeds)
+    check_grid(speeds)
     settings = settings or QuadratureSettings()
     key = table_key(track, vehicle, speeds, S, tol, settings=settings, check_every=check_every)
     auto = S == 'auto'

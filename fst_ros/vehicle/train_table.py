@@ -31,15 +31,15 @@ from fst_ros.track.cross import assemble, offset_differences
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings
 from fst_ros.track.sweep import receptance_sweep
-from fst_ros.vehicle.grid import (SpeedGridTable, TableError, load_or_build, read_table_file,
-                                  running_version, sha256_of, write_table_file)
+from fst_ros.vehicle.grid import (SpeedGridTable, TableError, check_grid, load_or_build,
+                                  read_table_file, running_version, sha256_of,
+                                  write_table_file)
 from fst_ros.vehicle.params import TrainParams, VehicleParams
 from fst_ros.vehicle.table import (CHECK_MARGIN, CHECK_POINTS, DEFAULT_CHECK_EVERY,
-                                   INTERPOLANT_VERSION, TANGENT_ORDER, _check_grid, check_speeds,
+                                   INTERPOLANT_VERSION, TANGENT_ORDER, check_speeds,
                                    hermite_tangents)
 from fst_ros.vehicle.train import VehicleModel
-from fst_ros.vehicle.train_coupling import (central_blocks, delta_S, solve_train,
-                                            truncation_errors)
+from fst_ros.vehicle.train_coupling import delta_S, solve_train, truncation_errors
 
 FORMAT_VERSION = 1
 #: file kind recorded in the header (a single-wheel table file is refused, and vice versa)
@@ -65,17 +65,9 @@ class TrainTable(SpeedGridTable):
 
     def __post_init__(self):
         self.speeds = np.asarray(self.speeds, dtype=float)
-        self.H_d = np.asarray(self.H_d, dtype=complex)
         self.model = VehicleModel.from_params(self.model)
-        _check_grid(self.speeds)
         self.differences, self.index = offset_differences(self.model.offsets)
-        shape = (self.speeds.size, self.differences.size)
-        if self.H_d.ndim != 4 or self.H_d.shape[:2] != shape or \
-                self.H_d.shape[2] != self.H_d.shape[3] or self.H_d.shape[2] % 2 != 1:
-            raise TableError(f'H_d has shape {self.H_d.shape}, expected {shape} + (2S+1, '
-                             f'2S+1)')
-        if not np.isfinite(self.H_d).all():
-            raise TableError('H_d contains NaN or inf')
+        self.H_d = self._checked('H_d', self.H_d, (self.speeds.size, self.differences.size))
         self.tangents = hermite_tangents(self.speeds, self.H_d)
         self._speed_list = self.speeds.tolist()
 
@@ -258,7 +250,7 @@ def build_train_table(track, vehicle, speeds, *, S='auto', tol=1e-4,
     t0 = time.time()
     model = VehicleModel.from_params(vehicle)
     speeds = np.asarray(speeds, dtype=float)
-    _check_grid(speeds)
+    check_grid(speeds)
     settings = settings or QuadratureSettings()
     key = train_table_key(track, model, speeds, S, tol, settings=settings,
                           check_every=check_every)
@@ -362,4 +354,4 @@ def get_or_build_train_table(track, vehicle, speeds, *, S='auto', tol=1e-4, path
 
 
 __all__ = ['FORMAT_VERSION', 'KIND', 'TrainTable', 'build_train_table', 'cached_train_table_path',
-           'central_blocks', 'choose_S', 'get_or_build_train_table', 'train_table_key']
+           'choose_S', 'get_or_build_train_table', 'train_table_key']
