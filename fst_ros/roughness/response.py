@@ -322,6 +322,37 @@ def check_table(table, track, model):
                          f'the vehicle has them at {model.offsets.tolist()} m')
 
 
+def profile_excitation(model, profile, L, *, periodic=None, pad=DEFAULT_PAD):
+    """The lines of a profile met by the wheelsets: (Excitation, span (m) or None, Nyquist
+    wavelength (m, 0 for components)); ``profile`` and ``periodic`` as in
+    :func:`roughness_response`."""
+    span = None
+    if isinstance(profile, tuple):
+        xs, rs = (np.asarray(a, dtype=float) for a in profile)
+        dx = np.diff(xs)
+        if xs.size < 2 or not np.allclose(dx, dx[0], rtol=1e-6, atol=0.0) or dx[0] <= 0:
+            raise ValueError('profile samples must be at increasing, uniformly spaced chainages')
+        profile = RoughnessProfile(x0=float(xs[0]), dx=float(dx[0]), r=rs)
+    if isinstance(profile, RoughnessProfile):
+        nyq = profile.nyquist_wavelength
+        if periodic is None:
+            periodic = profile.components is not None
+        if periodic and profile.components is not None:
+            exc = excitation_from_components(model, profile.components)
+            exc.period = profile.length
+            span = (profile.x0, profile.x0 + profile.length)
+        else:
+            exc, span = excitation_from_samples(model, profile, L, periodic=bool(periodic),
+                                                pad=pad)
+    elif isinstance(profile, HarmonicComponents):
+        nyq = 0.0
+        exc = excitation_from_components(model, profile)
+    else:
+        raise TypeError(f'profile must be HarmonicComponents, RoughnessProfile or (x, r), '
+                        f'got {type(profile).__name__}')
+    return exc, span, nyq
+
+
 def roughness_response(track, train, speed, profile, *, x=None, lambda_min=None,
                        lambda_max=DEFAULT_LAMBDA_MAX, f_max=None, band=DEFAULT_BAND,
                        periodic=None, joint=0.0, pad=DEFAULT_PAD, parametric=True,
@@ -368,30 +399,7 @@ def roughness_response(track, train, speed, profile, *, x=None, lambda_min=None,
     if not (math.isfinite(speed) and speed >= 0.0):
         raise ValueError(f'speed must be finite and >= 0 m/s, got {speed}')
     L = track.L
-    span = None
-    if isinstance(profile, tuple):
-        xs, rs = (np.asarray(a, dtype=float) for a in profile)
-        dx = np.diff(xs)
-        if xs.size < 2 or not np.allclose(dx, dx[0], rtol=1e-6, atol=0.0) or dx[0] <= 0:
-            raise ValueError('profile samples must be at increasing, uniformly spaced chainages')
-        profile = RoughnessProfile(x0=float(xs[0]), dx=float(dx[0]), r=rs)
-    if isinstance(profile, RoughnessProfile):
-        nyq = profile.nyquist_wavelength
-        if periodic is None:
-            periodic = profile.components is not None
-        if periodic and profile.components is not None:
-            exc = excitation_from_components(model, profile.components)
-            exc.period = profile.length
-            span = (profile.x0, profile.x0 + profile.length)
-        else:
-            exc, span = excitation_from_samples(model, profile, L, periodic=bool(periodic),
-                                                pad=pad)
-    elif isinstance(profile, HarmonicComponents):
-        nyq = 0.0
-        exc = excitation_from_components(model, profile)
-    else:
-        raise TypeError(f'profile must be HarmonicComponents, RoughnessProfile or (x, r), '
-                        f'got {type(profile).__name__}')
+    exc, span, nyq = profile_excitation(model, profile, L, periodic=periodic, pad=pad)
     lam_min = max(DEFAULT_LAMBDA_MIN, nyq) if lambda_min is None else float(lambda_min)
     if lam_min < nyq * (1 - 1e-12):
         raise ValueError(f'lambda_min {lam_min:g} m is below the profile\'s Nyquist wavelength '

@@ -18,7 +18,7 @@ formed once; ``H^(d)`` is ``exp(2 pi i p d / L)`` times the integral of ``Z(xi) 
 since the offset phase ``exp(-i (xi - 2 pi p / L) d)`` factors. d = 0 takes the plain
 Gauss-Kronrod sums (a single wheelset gets exactly the single-wheel integral). For d != 0 the
 factor exp(-i xi d) oscillates over a panel, so each panel is summed Filon-fashion
-(:func:`_filon`): the smooth Z dxi/dtau is interpolated through the 15 Kronrod nodes (and
+(:func:`filon_sums`): the smooth Z dxi/dtau is interpolated through the 15 Kronrod nodes (and
 through the 7 Gauss nodes for the error estimate) and integrated against the exponential
 exactly, by a Gauss-Legendre rule fine enough for its phase. The adaptive refinement then
 follows the smoothness of Z, as for one wheel, not the oscillation: the car's nine offsets
@@ -113,7 +113,7 @@ def assemble(H_d, index, offsets, L):
     return blocks * ph[None, :, :, None] * ph.conj()[None, :, None, :]
 
 
-def _filon(xi, wk, Y, d, dmax, X, kron, gauss, rows):
+def filon_sums(xi, wk, Y, d, dmax, X, kron, gauss, rows):
     """Filon-type panel sums of Y(xi) exp(-i xi d) for offsets d != 0 (into kron/gauss rows).
 
     On each panel the smooth integrand f = Y dxi/dtau (known at the 15 Kronrod nodes) is
@@ -231,7 +231,7 @@ def offset_receptances(track, speed, S, differences, *, omega0=0.0, settings=Non
             kron[:, iz] = np.einsum('pk,pkx->px', wk, Z)
             gauss[:, iz] = np.einsum('pk,pkx->px', wg, Z)
         if nz.size:
-            _filon(xi, wk, Z, d[nz], dmax, X, kron, gauss, nz)
+            filon_sums(xi, wk, Z, d[nz], dmax, X, kron, gauss, nz)
         return (kron.reshape(n_pan, d.size, n_row, m),
                 gauss.reshape(n_pan, d.size, n_row, m))
 

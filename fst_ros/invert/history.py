@@ -1,0 +1,208 @@
+"""Every slab's force on the invert as a half vehicle or a train runs over it, smooth or rough.
+
+Wheelset w runs at chainage ``x_1 + a_w`` (wheelset 1 at x_1, offsets a_w <= 0 behind) and
+puts the contact force ``P_w`` into the rail. The steady response is linear in the contact
+forces, so slab j (chainage ``[joint + j L, joint + (j + 1) L)``) carries
+
+    F_j(x_1) = sum_w sum_lines  Re  P_w,line exp(i (w0 + w_n) t)  G_n^(w0)(x_1 + a_w - joint - j L)
+
+with ``v t = x_1 - joint`` and G the slab-force receptance of :mod:`.bearing`:
+
+* the **smooth part**, from the harmonic balance (:func:`fst_ros.vehicle.train_coupling.
+  steady_response`): ``P_w,n`` the contact force harmonics at ``w_n = 2 pi n v / L`` (static
+  load and slab-joint excitation), w0 = 0;
+* the **roughness part**, from the Bloch coupling (:func:`fst_ros.roughness.response.
+  solve_lines`): a roughness line at ``k = 2 pi (mu + m) / L`` drives the force harmonics
+  ``(mu + m + q) 2 pi v / L``, i.e. ``w0 = mu 2 pi v / L`` and n = m + q.
+
+The total force on the whole invert is exact per line (:func:`.uniform.transmissibility`):
+``sum_j F_j = Re sum T(w) P_w`` (:meth:`SlabForceHistory.total_invert`).
+
+Units: N (forces, downward on the invert / compressive contact positive), m, m/s.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fst_ros.invert.bearing import slab_force_receptance
+from fst_ros.invert.uniform import transmissibility
+from fst_ros.roughness import response as rr
+from fst_ros.track.periodic_fourier import QuadratureSettings
+from fst_ros.vehicle.train import VehicleModel
+from fst_ros.vehicle.train_coupling import steady_response
+
+#: positions per Filon pass of the slab-force receptance (memory ~ 100 MB per pass)
+CHUNK = 400
+#: quadrature tolerance of the slab-force receptances
+DEFAULT_RTOL = 1e-7
+
+
+@dataclass
+class SlabForceHistory:
+    """The force of slabs on the invert against wheelset 1's chainage, at one speed.
+
+    ``smooth`` / ``roughness`` (n_slabs, n_x) N: the smooth-rail part (static loads and the
+    slab joints) and the roughness part; ``total`` their sum. ``invert_smooth`` /
+    ``invert_roughness`` (n_x,) N: the total force on the whole invert, exact per line.
+    """
+
+    speed: float                 #: m/s
+    L: float                     #: slab length, m
+    joint: float                 #: chainage of the joint starting slab 0, m
+    slabs: np.ndarray            #: (n_slabs,) slab indices j
+    x: np.ndarray                #: (n_x,) chainage of wheelset 1, m
+    offsets: np.ndarray          #: (n_w,) m from wheelset 1
+    static_loads: np.ndarray     #: (n_w,) N
+    smooth: np.ndarray           #: (n_slabs, n_x) N
+    roughness: np.ndarray        #: (n_slabs, n_x) N
+    invert_smooth: np.ndarray    #: (n_x,) N, all slabs
+    invert_roughness: np.ndarray  #: (n_x,) N, all slabs
+    info: dict = field(default_factory=dict)
+
+    @property
+    def total(self):
+        """(n_slabs, n_x) N: smooth + roughness force of each slab."""
+        return self.smooth + self.roughness
+
+    @property
+    def total_invert(self):
+        """(n_x,) N: the total force on the whole invert (all slabs)."""
+        return self.invert_smooth + self.invert_roughness
+
+    def slab_joints(self):
+        """(n_slabs, 2) chainages (m) of the two joints of each slab."""
+        start = self.joint + self.slabs * self.L
+        return np.stack([start, start + self.L], axis=1)
+
+    def time(self):
+        """(n_x,) s: the time of each sample (0 when wheelset 1 passes chainage ``joint``)."""
+        return (self.x - self.joint) / self.speed if self.speed > 0 else np.zeros_like(self.x)
+
+
+def _receptance_at(track, speed, positions, omega0, harmonics, settings, progress):
+    """G_n(s) (n_pos, Nn) at positions (m), in chunks of :data:`CHUNK` unique positions."""
+    key = np.round(np.asarray(positions, dtype=float) * 1e9).astype(np.int64)
+    uniq, inv = np.unique(key, return_inverse=True)
+    s = uniq / 1e9
+    out = np.empty((s.size, len(harmonics)), dtype=complex)
+    worst = 0.0
+    for c in range(0, s.size, CHUNK):
+        res = slab_force_receptance(track, speed, s[c:c + CHUNK], omega0=omega0,
+                                    harmonics=harmonics, settings=settings)
+        out[c:c + CHUNK] = res.value
+        worst = max(worst, res.rel_error)
+        if progress is not None:
+            progress(min(s.size, c + CHUNK), s.size)
+    return out[inv.ravel()].reshape(np.shape(positions) + (len(harmonics),)), worst
+
+
+def _positions(x, joint, offsets, slabs, L):
+    """(n_slabs, n_w, n_x) position of wheelset w from the left joint of slab j, m."""
+    return ((x - joint)[None, None, :] + offsets[None, :, None]
+            - (slabs * L)[:, None, None])
+
+
+def smooth_history(track, model, speed, x, slabs, joint, S=None, settings=None, progress=None):
+    """Smooth-rail slab forces (n_slabs, n_x) and total invert force (n_x,), N; the solution."""
+    sol = steady_response(track, model, speed, S=S)
+    L = track.L
+    harm = np.arange(-sol.S, sol.S + 1)
+    pos = _positions(x, joint, model.offsets, slabs, L)
+    G, err = _receptance_at(track, speed, pos, 0.0, harm, settings, progress)
+    ph = np.exp(2j * math.pi * np.outer(x - joint, harm) / L)          # (n_x, Nn)
+    F = np.einsum('wn,jwxn,xn->jx', sol.force, G, ph).real
+    T = transmissibility(track, 2.0 * math.pi * harm * speed / L)
+    total = (ph @ (T * sol.force.sum(axis=0))).real
+    return F, total, dict(S=sol.S, smooth_rel_error=err)
+
+
+def roughness_history(track, model, speed, x, slabs, joint, exc, band, settings=None,
+                      progress=None):
+    """Roughness slab forces (n_slabs, n_x) and total invert force (n_x,), N."""
+    L = track.L
+    n_x = np.size(x)
+    F = np.zeros((slabs.size, n_x))
+    total = np.zeros(n_x)
+    if speed <= 0.0 or exc.k.size == 0:
+        return F, total, dict(n_lines=0)
+    amp = rr.solve_lines(track, model, speed, exc, band=band, settings=settings)[0]
+    pos = _positions(x, joint, model.offsets, slabs, L)
+    q = np.arange(-band, band + 1)
+    omega_L = 2.0 * math.pi * speed / L
+    worst = 0.0
+    for mu, idx, m in rr.group_by_mu(exc.k, L):
+        harm = np.unique((m[:, None] + q[None, :]).ravel())
+        G, err = _receptance_at(track, speed, pos, mu * omega_L, harm, settings, None)
+        worst = max(worst, err)
+        col = np.searchsorted(harm, m[:, None] + q[None, :])           # (n_i, nb)
+        # amplitude per (wheelset, harmonic) of this mu group
+        A = np.zeros((model.n_wheelsets, harm.size), dtype=complex)
+        for i, ci in zip(idx, col):
+            np.add.at(A, (slice(None), ci), amp[i])
+        ph = np.exp(2j * math.pi * np.outer(x - joint, mu + harm) / L)  # (n_x, Nn)
+        F += np.einsum('wn,jwxn,xn->jx', A, G, ph).real
+        T = transmissibility(track, (mu + harm) * omega_L)
+        total += (ph @ (T * A.sum(axis=0))).real
+        if progress is not None:
+            progress(1)
+    return F, total, dict(n_lines=int(exc.k.size), roughness_rel_error=worst)
+
+
+def slab_force_history(track, train, speed, x, *, slabs=(0,), joint=0.0, profile=None,
+                       lambda_min=None, lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None,
+                       band=rr.DEFAULT_BAND, periodic=None, pad=rr.DEFAULT_PAD, S=None,
+                       settings=None, progress=None):
+    """The force each slab puts on the invert as the vehicle passes, at one constant speed.
+
+    Parameters
+    ----------
+    track : TrackParams
+    train : TrainParams, VehicleParams or VehicleModel
+    speed : float
+        m/s (>= 0).
+    x : array_like (n_x,)
+        Chainages of wheelset 1, m.
+    slabs : sequence of int
+        Slab indices j: slab j spans chainage ``[joint + j L, joint + (j + 1) L)``.
+    joint : float
+        Chainage of a slab joint, m.
+    profile : HarmonicComponents, RoughnessProfile or (x, r), optional
+        Rail roughness (m, downward positive), as for
+        :func:`fst_ros.roughness.response.roughness_response` (with ``lambda_min``,
+        ``lambda_max``, ``f_max``, ``band``, ``periodic``, ``pad``); None: smooth rail.
+    S : int, optional
+        Harmonics of the smooth solution (default: chosen by its truncation estimate).
+    settings : QuadratureSettings, optional
+        Of the slab-force receptances (default rtol :data:`DEFAULT_RTOL`).
+
+    Returns
+    -------
+    SlabForceHistory
+        Forces in N, downward on the invert (the static part sums to the wheel loads).
+    """
+    model = VehicleModel.from_params(train)
+    speed = float(speed)
+    if not (math.isfinite(speed) and speed >= 0.0):
+        raise ValueError(f'speed must be finite and >= 0 m/s, got {speed}')
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    slabs = np.atleast_1d(np.asarray(slabs, dtype=int))
+    settings = settings or QuadratureSettings(rtol=DEFAULT_RTOL)
+    Fs, Ts, info = smooth_history(track, model, speed, x, slabs, float(joint), S, settings,
+                                  progress)
+    Fr = np.zeros_like(Fs)
+    Tr = np.zeros_like(Ts)
+    if profile is not None:
+        exc, _, nyq = rr.profile_excitation(model, profile, track.L, periodic=periodic, pad=pad)
+        lam_min = max(rr.DEFAULT_LAMBDA_MIN, nyq) if lambda_min is None else float(lambda_min)
+        exc = rr.select_band(exc, speed, lam_min, float(lambda_max), f_max)
+        exc.R = exc.R * np.exp(1j * exc.k * float(joint))[:, None]
+        Fr, Tr, more = roughness_history(track, model, speed, x, slabs, float(joint), exc,
+                                         band, settings)
+        info.update(more)
+    return SlabForceHistory(speed=speed, L=track.L, joint=float(joint), slabs=slabs, x=x,
+                            offsets=model.offsets.copy(), static_loads=model.static_loads.copy(),
+                            smooth=Fs, roughness=Fr, invert_smooth=Ts, invert_roughness=Tr,
+                            info=info)
