@@ -215,6 +215,11 @@ def field_projection(track, sol, s, component='rail', offset=0.0):
              scaled_wave(sol.lam[:, None, :], xloc[None, :, None], xref[:, None, :]) *
              np.exp(1j * sol.xi[:, None] * (s - m * L)[None, :])[:, :, None])
         post = np.exp(-2j * math.pi * sol.n[None, :] * s[:, None] / L)
+        if np.any(sol.n != 0):
+            # the particular part needs no phase: undo the post factor on it
+            if D.ndim == 2:
+                D = D[:, None, :]
+            D = D * post.conj()[None]
     return _Projection(D=D, F=F, Q=s.size, post=post)
 
 
