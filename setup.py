@@ -43,6 +43,7 @@ setup(
             'fst-roughness = fst_ros.cli.roughness:main',
             'fst-make-bags = fst_ros.cli.make_bags:main',
             'fst-replay = fst_ros.cli.replay:main',
+            'fst-invert = fst_ros.cli.invert:main',
         ],
     },
 )

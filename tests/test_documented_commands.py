@@ -320,6 +320,14 @@ REGISTRY = {
         Elsewhere('tests/cli/test_roughness_speed_profile.py::'
                   'test_constant_speed_profile_reproduces_the_speed_run',
                   'the constant-speed check against the speed profile'),
+    'fst-invert --out DIR': Elsewhere(
+        'tests/cli/test_invert_cli.py::test_documented_default_run',
+        'slow: 55 s, three speeds, three tracks, the slab histories; pins the README table'),
+    ('fst-invert --train --speed 60 --n-mu 2 --lambda-max 2 --f-max 160 --no-slab-history '
+     '--out DIR'): Elsewhere('tests/cli/test_invert_cli.py::test_documented_car_run',
+                             'the car at a reduced resolution'),
+    'fst-invert': Mention('`fst-invert` in a sentence (the README\'s section title is the '
+                          'tool\'s name); its command lines are entries'),
     'fst-roughness': Mention('`fst-roughness` in a sentence; its command lines are entries'),
     'fst-bag info BAG': Run(('test_bag_info',)),
     'fst-bag recover BAG': Run(('test_bag_recover_truncated_bag',)),
@@ -1084,6 +1092,8 @@ BAD_INPUT = [
     ('fst-roughness', ['--spectrum', 'iso3095', '--speed', '500', '--out', '{tmp}/r'],
      '400 km/h', []),
 
+    ('fst-invert', ['--speed', '-40', '--out', '{tmp}/i'], r'--speed .*-40', []),
+    ('fst-invert', ['--spectrum', 'iso9999', '--out', '{tmp}/i'], 'known: iso3095', []),
     ('fst-bag', ['recover', '{tmp}/missing_bag'], 'missing_bag', []),
     ('fst-replay', ['{tmp}/missing_bag', '--out', '{tmp}/out'], 'missing_bag', []),
     ('fst-replay', ['{bag}', '--out', '{tmp}/out', '-p', 'table_max_speed_kmh:=fast'],

@@ -1,0 +1,112 @@
+"""Slab force histories of a vehicle and the spectra of the force on the invert.
+
+Measured (assertions about 3x): the reference half vehicle at 80 km/h with a 0.8 m roughness,
+61 slabs summed against the exact total-invert lines: smooth part 1.2e-9 of the static load,
+roughness part 6.5e-9 of its peak; slab j's history is slab 0's shifted by j L to 8.7e-10 of
+its peak; the continuous slab's invert-force PSD by Periodic-Fourier against the residue
+closed form 1.1e-14 (half vehicle) and 2.1e-11 (the car), its band levels 8.8e-10 dB.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from fst_ros.invert.history import slab_force_history
+from fst_ros.invert.spectrum import insertion_loss, invert_psd
+from fst_ros.invert.uniform import track_on_bearings_hz
+from fst_ros.roughness.profile import HarmonicComponents
+from fst_ros.roughness.spectra import spectrum
+from fst_ros.track.params import TrackParams
+from fst_ros.vehicle.params import TrainParams, VehicleParams
+
+from conftest import REPO
+
+V80 = 80 / 3.6
+ROUGH = HarmonicComponents(k=np.array([2 * math.pi / 0.8]), amplitude=np.array([1e-4]),
+                           phase=np.array([0.3]))
+
+
+@pytest.fixture(scope='module')
+def track():
+    return TrackParams.reference()
+
+
+@pytest.fixture(scope='module')
+def history(track):
+    x = np.linspace(0.0, 6.0, 7)[:-1]
+    return slab_force_history(track, VehicleParams.reference(), V80, x,
+                              slabs=np.arange(-30, 31), profile=ROUGH)
+
+
+def test_all_slabs_carry_the_total_force_on_the_invert(history):
+    W = history.static_loads.sum()
+    assert np.abs(history.smooth.sum(axis=0) - history.invert_smooth).max() < 4e-9 * W
+    peak = np.abs(history.invert_roughness).max()
+    assert peak > 1e4                       # 0.1 mm at 0.8 m: tens of kN
+    assert np.abs(history.roughness.sum(axis=0) - history.invert_roughness).max() < 2e-8 * peak
+    # the loaded slab carries nearly the whole wheel load (free joints share little)
+    assert history.smooth[30].max() > 0.95 * W
+
+
+def test_each_slab_sees_the_same_passage_shifted(track, history):
+    h = slab_force_history(track, VehicleParams.reference(), V80, history.x + track.L,
+                           slabs=[1], profile=None)
+    ref = history.smooth[30]
+    assert np.abs(h.smooth[0] - ref).max() < 3e-9 * ref.max()
+    assert np.allclose(h.slab_joints(), [[6.0, 12.0]])
+
+
+def test_the_joint_lines_are_the_smooth_total_on_the_invert(track):
+    """The static loads over the joints: the mean of the total invert force is the load, its
+    fluctuation the spectrum's slab-passing lines (same mean square)."""
+    veh = VehicleParams.reference()
+    x = np.linspace(0.0, track.L, 257)[:-1]
+    h = slab_force_history(track, veh, V80, x, slabs=[0])
+    W = h.static_loads.sum()
+    assert h.invert_smooth.mean() == pytest.approx(W, rel=1e-12)
+    sp = invert_psd(track, veh, V80, spectrum('cnossos-iso3095'), n_mu=1, lambda_min=1.0,
+                    lambda_max=4.0)
+    ms = np.mean((h.invert_smooth - W) ** 2)
+    assert sp.line_power.sum() == pytest.approx(ms, rel=1e-9)
+    assert np.allclose(sp.line_f, np.arange(1, sp.line_f.size + 1) * V80 / track.L)
+
+
+@pytest.mark.parametrize('train', ['half', 'car'])
+def test_continuous_slab_spectrum_is_the_closed_form(track, train):
+    veh = (VehicleParams.reference() if train == 'half'
+           else TrainParams.from_yaml(REPO / 'config' / 'train_reference.yaml'))
+    kw = dict(kind='continuous', n_mu=2, lambda_min=0.2, lambda_max=4.0)
+    pf = invert_psd(track, veh, V80, spectrum('cnossos-iso3095'), **kw)
+    cf = invert_psd(track, veh, V80, spectrum('cnossos-iso3095'), method='closed-form', **kw)
+    assert pf.info['method'] == 'periodic-fourier' and cf.info['method'] == 'closed-form'
+    tol = 4e-14 if train == 'half' else 7e-11
+    assert np.abs(pf.psd - cf.psd).max() < tol * cf.psd.max()
+    assert np.abs(pf.contact_psd - cf.contact_psd).max() < 3 * tol * cf.contact_psd.max()
+    (c, lp), (_, lc) = pf.third_octaves(), cf.third_octaves()
+    ok = np.isfinite(lc)
+    assert ok.sum() >= 10 and np.abs(lp - lc)[ok].max() < 3e-9
+    assert pf.line_power.size == 0          # no joints: no slab-passing lines
+
+
+def test_insertion_loss_physics(track):
+    """Below the track's resonance on its bearings the slab amplifies, above about twice it
+    isolates, more and more; the joints add the slab-passing lines."""
+    veh = VehicleParams.reference()
+    il = insertion_loss(track, veh, 60 / 3.6, spectrum('cnossos-iso3095'), n_mu=2,
+                        lambda_max=2.0, f_max=160.0)
+    c = il.centres
+    f0 = track_on_bearings_hz(track)
+    for name in ('discrete', 'continuous'):
+        loss = il.insertion_loss(name)
+        hi = c >= 2.5 * f0
+        assert np.all(loss[hi] > 5.0)
+        assert np.all(np.diff(loss[c >= 40.0]) > 0)        # rising with frequency
+        assert loss[c >= 100.0].min() > 20.0
+        assert np.nanmin(loss[(c > 5.0) & (c < f0)]) < -5.0   # the resonance amplifies
+    # discrete and continuous slabs agree well above the slab resonances ...
+    d, cn = il.insertion_loss('discrete'), il.insertion_loss('continuous')
+    assert np.abs(d - cn)[c >= 50.0].max() < 1.0
+    # ... and the joints' lines raise the discrete slab's level in the low bands
+    lines_only = il.levels['discrete'] - il.roughness_levels['discrete']
+    assert np.nanmax(lines_only[c < 12.0]) > 3.0
+    assert np.abs(lines_only[c >= 50.0]).max() < 1e-6
