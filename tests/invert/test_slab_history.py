@@ -82,7 +82,7 @@ def test_continuous_slab_spectrum_is_the_closed_form(track, train):
     tol = 4e-14 if train == 'half' else 7e-11
     assert np.abs(pf.psd - cf.psd).max() < tol * cf.psd.max()
     assert np.abs(pf.contact_psd - cf.contact_psd).max() < 3 * tol * cf.contact_psd.max()
-    (c, lp), (_, lc) = pf.third_octaves(), cf.third_octaves()
+    (_, lp), (_, lc) = pf.third_octaves(), cf.third_octaves()
     ok = np.isfinite(lc)
     assert ok.sum() >= 10 and np.abs(lp - lc)[ok].max() < 3e-9
     assert pf.line_power.size == 0          # no joints: no slab-passing lines
