@@ -238,6 +238,22 @@ def bearing_reaction(mesh, track, q):
     return float(track.k2 * (mesh.bearing_weights @ q))
 
 
+def slab_integral_matrix(mesh):
+    """Sparse CSR matrix S (n_slabs, n_dof) [m, m^2] with ``S @ q`` the integral of the slab
+    displacement over each slab of the mesh (row s: slab s, from x_min + s L to
+    x_min + (s + 1) L), exact for the Hermite interpolation: per element
+    h / 2 (w1 + w2) + h^2 / 12 (t1 - t2). The bearing force of the slabs on the ground [N]
+    (positive downward) is then ``k2 S q + c2 S dq/dt``."""
+    n_el = mesh.n_elements
+    n_per = mesh.elements_per_slab
+    rows = np.repeat(np.arange(n_el) // n_per, 4)
+    w = np.broadcast_to(elements.shape_integral(mesh.h), mesh.elem_slab.shape)
+    S = sp.csr_matrix((w.ravel(), (rows, mesh.elem_slab.ravel())),
+                      shape=(n_el // n_per, mesh.n_dof))
+    S.sum_duplicates()
+    return S
+
+
 def banded_upper(A):
     """Upper banded storage (LAPACK 'U', kd+1 rows) of a symmetric sparse matrix; returns
     (ab, kd)."""

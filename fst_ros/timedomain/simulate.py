@@ -102,6 +102,14 @@ class FEResult:
     unloaded configuration: z1 includes the static suspension deflection M1 g / ku),
     roughness the rail roughness r(x) under the wheel [m] (positive downward; zeros without
     roughness).
+    slab_force (n_slabs, nt) [N]: the force of the bearings of slab ``slab_index[i]`` on the
+    invert, the integral over the slab (chainage [j L, (j + 1) L)) of k2 y2 + c2 dy2/dt
+    (exact for the FE interpolation), positive downward (the slab pressing on the invert); the
+    track's own weight is not included (track displacements are measured from its static
+    equilibrium), nor the absorbers' dashpots of the end zones; NaN while slab j is outside
+    the meshed stretch (the moving window: not yet entered, at rest far ahead of the wheel, or
+    left behind). slab_index (n_slabs,)
+    the consecutive slab numbers j of all the slabs meshed during the run.
     ``info`` holds the numerical settings: element_length h [m], dt [s], steps_per_element,
     n_steps, track_length (meshed length: the moving window, or the whole stretch) [m],
     x_min / x_max (track covered) [m], n_dof, bandwidth, integrator, alpha, margin,
@@ -121,11 +129,23 @@ class FEResult:
     profile: SpeedProfile
     info: dict = field(default_factory=dict)
     roughness: np.ndarray | None = None
+    slab_force: np.ndarray | None = None
+    slab_index: np.ndarray | None = None
 
     @property
     def phase(self):
         """Slab phase s = x mod L in m, in [0, L)."""
         return np.mod(self.x, self.slab_length)
+
+    def slab_history(self, j):
+        """Bearing force [N] (nt,) of slab j (chainage [j L, (j + 1) L)) on the invert,
+        positive downward; NaN where slab j is not meshed."""
+        return slab_history(self, j)
+
+    def slab_force_arrays(self):
+        """Column name -> array of the slab forces (for CSV output): t, x, then
+        ``slab_force_<j>`` [N] for every slab j of ``slab_index`` (NaN where not meshed)."""
+        return slab_force_arrays(self)
 
     def arrays(self):
         """Column name -> array of the recorded histories (for CSV output; 'roughness' only
@@ -136,6 +156,58 @@ class FEResult:
         if self.info.get('roughness_components'):
             out['roughness'] = self.roughness
         return out
+
+
+def slab_history(result, j):
+    """Bearing force [N] (nt,) of slab j of an FEResult or FETrainResult (NaN where slab j
+    is not meshed, all NaN for a slab never meshed)."""
+    i = int(j) - int(result.slab_index[0])
+    if 0 <= i < len(result.slab_index):
+        return result.slab_force[i]
+    return np.full(result.t.shape, np.nan)
+
+
+def slab_force_arrays(result):
+    """Column name -> array: t [s], x [m] (leading wheelset), slab_force_<j> [N] per slab."""
+    out = {'t': result.t, 'x': result.x}
+    for j, row in zip(result.slab_index, result.slab_force):
+        out[f'slab_force_{j}'] = row
+    return out
+
+
+class SlabForces:
+    """Recorder of the bearing force [N] of every slab of the mesh on the invert (positive
+    downward): ``k2 S q + c2 S v`` [N] with S = :func:`fst_ros.timedomain.mesh.
+    slab_integral_matrix`, kept per mesh slab with the number of the mesh's first slab;
+    :meth:`shift` follows a one-slab move of the window, :meth:`result` gives
+    (slab_index (n_slabs,), slab_force (n_slabs, n_rec) NaN where not meshed)."""
+
+    def __init__(self, mesh, track, offset, n_rec):
+        S = fe_mesh.slab_integral_matrix(mesh)
+        self.Sk, self.Sc = (float(track.k2) * S).tocsr(), (float(track.c2) * S).tocsr()
+        self.first = int(round((mesh.x_min + offset) / mesh.slab_length))
+        self.slots = np.empty((S.shape[0], n_rec))
+        self.firsts = np.empty(n_rec, dtype=np.int64)
+
+    def shift(self):
+        """The window moved one slab forward."""
+        self.first += 1
+
+    def record(self, k, q, v):
+        """Record sample k: the forces for the DOF displacements q [m, -] and velocities v
+        [m/s, 1/s]."""
+        self.slots[:, k] = self.Sk @ q + self.Sc @ v
+        self.firsts[k] = self.first
+
+    def result(self):
+        """(slab_index (n_slabs,) int, slab_force (n_slabs, n_rec) [N])."""
+        n_ms, n_rec = self.slots.shape
+        lo = int(self.firsts.min())
+        index = np.arange(lo, int(self.firsts.max()) + n_ms)
+        force = np.full((index.size, n_rec), np.nan)
+        rows = (self.firsts - lo)[None, :] + np.arange(n_ms)[:, None]
+        force[rows, np.arange(n_rec)[None, :]] = self.slots
+        return index, force
 
 
 def choose_time_step(h, v_ref, settings):
@@ -331,8 +403,9 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
     n_rec = n_steps // record_every + 1
     rec = {k: np.empty(n_rec) for k in ('t', 'x', 'v', 'force', 'rail', 'slab', 'z1', 'z2')}
     rec['roughness'] = np.zeros(n_rec)
+    slabs = SlabForces(mesh, track, offset, n_rec)
 
-    def record(k, t, x, e, nw, xi, q, z, force, r=0.0):
+    def record(k, t, x, e, nw, xi, q, v, z, force, r=0.0):
         rec['t'][k] = t
         rec['x'][k] = x
         rec['v'][k] = profile.speed(t)
@@ -342,8 +415,9 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
         rec['z1'][k] = z[0]
         rec['z2'][k] = z[1]
         rec['roughness'][k] = r
+        slabs.record(k, q, v)
 
-    record(0, 0.0, x0, e_prev, n_prev, xi_prev, q, z, force, r_start)
+    record(0, 0.0, x0, e_prev, n_prev, xi_prev, q, v, z, force, r_start)
     y = np.empty(2 * n)
     yv, yq = y[:n], y[n:]
     n_shifts = 0
@@ -358,6 +432,7 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
             # move the window one slab forward: the mesh is identical slab by slab
             offset += L
             n_shifts += 1
+            slabs.shift()
             q, v, a = (_shifted(w, shift_dst, shift_src) for w in (q, v, a))
             e_prev, xi_prev = fe_mesh.locate(mesh, x_prev - offset)
             idx_prev = mesh.elem_rail[e_prev]
@@ -406,11 +481,12 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
         force = new_force
         idx_prev, n_prev, x_prev = idx, nw, x1
         if (step + 1) % record_every == 0:
-            record((step + 1) // record_every, t1, x1, e, nw, xi, q, z, force, r1)
+            record((step + 1) // record_every, t1, x1, e, nw, xi, q, v, z, force, r1)
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
+    slab_index, slab_force = slabs.result()
     info = dict(element_length=h, elements_per_slab=mesh.elements_per_slab, dt=dt,
                 steps_per_element=n_per_el, n_steps=n_steps, duration=n_steps * dt,
                 window=settings.window, track_length=mesh.length,
@@ -423,7 +499,8 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
                 slab_joints=track.slab_joints,
                 roughness_components=0 if roughness is None else roughness.n_components,
                 wall_time=time.perf_counter() - wall0)
-    return FEResult(**rec, weight=vehicle.weight, slab_length=L, profile=profile, info=info)
+    return FEResult(**rec, weight=vehicle.weight, slab_length=L, profile=profile, info=info,
+                    slab_force=slab_force, slab_index=slab_index)
 
 
 class _Flexibility:

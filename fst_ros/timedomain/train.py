@@ -44,8 +44,9 @@ import scipy.sparse.linalg as spla
 from fst_ros.timedomain import elements
 from fst_ros.timedomain import mesh as fe_mesh
 from fst_ros.timedomain.car import vehicle_equations
-from fst_ros.timedomain.simulate import (FESettings, _BandedCholesky, _shifted,
-                                         choose_time_step, hht_coefficients, roughness_path)
+from fst_ros.timedomain.simulate import (FESettings, SlabForces, _BandedCholesky, _shifted,
+                                         choose_time_step, hht_coefficients, roughness_path,
+                                         slab_force_arrays, slab_history)
 
 #: largest number of rail DOFs under the train for which the flexibility rows/columns are
 #: precomputed in the moving window (beyond: n_w extra solves per step)
@@ -63,7 +64,10 @@ class FETrainResult:
     ``dof_names``; offsets (n_w,) [m] wheelset chainage relative to wheelset 1;
     static_loads (n_w,) [N]; ``info`` the numerical settings (as FEResult.info) and
     ``settings`` the FESettings of the run; roughness (n_w, nt) the rail roughness under each
-    wheelset [m] (positive downward; zeros without roughness).
+    wheelset [m] (positive downward; zeros without roughness); slab_force (n_slabs, nt) [N]
+    the bearing force of slab ``slab_index[i]`` (chainage [j L, (j + 1) L)) on the invert
+    under the whole train, positive downward, NaN while the slab is not meshed (as
+    FEResult.slab_force); slab_index (n_slabs,) the slab numbers j.
     """
 
     t: np.ndarray
@@ -82,6 +86,8 @@ class FETrainResult:
     kind: str
     info: dict = field(default_factory=dict)
     roughness: np.ndarray | None = None
+    slab_force: np.ndarray | None = None
+    slab_index: np.ndarray | None = None
 
     @property
     def n_wheelsets(self):
@@ -129,6 +135,14 @@ class FETrainResult:
         for k, name in enumerate(self.dof_names):
             out[name] = self.z[k]
         return out
+
+    def slab_history(self, j):
+        """Bearing force [N] (nt,) of slab j on the invert (NaN where not meshed)."""
+        return slab_history(self, j)
+
+    def slab_force_arrays(self):
+        """Column name -> array (for CSV output): t, x, slab_force_<j> [N] per slab j."""
+        return slab_force_arrays(self)
 
 
 #: default decay factor of the slowest vehicle mode within the settling time: the half vehicle
@@ -356,18 +370,20 @@ def simulate_train(track, train, profile, duration=None, settings=FESettings(),
                force=np.empty((n_w, n_rec)), rail=np.empty((n_w, n_rec)),
                slab=np.empty((n_w, n_rec)), z=np.empty((eq.n_dof, n_rec)),
                roughness=np.zeros((n_w, n_rec)))
+    slabs = SlabForces(mesh, track, offset, n_rec)
 
-    def record(k, t, x, e, nw, xi, idx, q, z, force, r=None):
+    def record(k, t, x, e, nw, xi, idx, q, v, z, force, r=None):
         rec['t'][k], rec['x'][k], rec['v'][k] = t, x, profile.speed(t)
         rec['force'][:, k] = force
         rec['rail'][:, k] = (np.einsum('ia,ia->i', nw, q[idx])
                              + force * bubble_coef * (xi * (1 - xi)) ** 3)
         rec['slab'][:, k] = np.einsum('ia,ia->i', nw, q[mesh.elem_slab[e]])
         rec['z'][:, k] = z
+        slabs.record(k, q, v)
         if r is not None:
             rec['roughness'][:, k] = r
 
-    record(0, 0.0, x0, e_p, n_prev, xi_p, idx_prev, q, z, force, r_start)
+    record(0, 0.0, x0, e_p, n_prev, xi_p, idx_prev, q, v, z, force, r_start)
     y = np.empty(2 * n)
     yv, yq = y[:n], y[n:]
     n_shifts = 0
@@ -381,6 +397,7 @@ def simulate_train(track, train, profile, duration=None, settings=FESettings(),
         if lead is not None and x1 - offset >= lead + L:
             offset += L
             n_shifts += 1
+            slabs.shift()
             q, v, a = (_shifted(w, shift_dst, shift_src) for w in (q, v, a))
             _, _, n_prev, idx_prev = contacts.at(x_prev - offset)
         e, xi, nw, idx = contacts.at(x1 - offset)
@@ -430,11 +447,12 @@ def simulate_train(track, train, profile, duration=None, settings=FESettings(),
         force = new_force
         idx_prev, n_prev, x_prev = idx, nw, x1
         if (step + 1) % record_every == 0:
-            record((step + 1) // record_every, t1, x1, e, nw, xi, idx, q, z, force, r1)
+            record((step + 1) // record_every, t1, x1, e, nw, xi, idx, q, v, z, force, r1)
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
+    slab_index, slab_force = slabs.result()
     info = dict(element_length=h, elements_per_slab=mesh.elements_per_slab, dt=dt,
                 steps_per_element=n_per_el, n_steps=n_steps, duration=n_steps * dt,
                 window=settings.window, track_length=mesh.length,
@@ -450,7 +468,8 @@ def simulate_train(track, train, profile, duration=None, settings=FESettings(),
                 wall_time=time.perf_counter() - wall0)
     return FETrainResult(**rec, dof_names=eq.dof_names, offsets=eq.offsets.copy(),
                          static_loads=eq.static_loads(), slab_length=L, profile=profile,
-                         settings=settings, kind=eq.kind, info=info)
+                         settings=settings, kind=eq.kind, info=info, slab_force=slab_force,
+                         slab_index=slab_index)
 
 
 @dataclass
