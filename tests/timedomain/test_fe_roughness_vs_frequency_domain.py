@@ -14,6 +14,12 @@ compared with ``.total_force`` (static + slab joints + roughness), which also ho
 run's start-up transient (the sprung mass, decay rate cu / (2 M1) = 1.46 1/s for the half
 vehicle), hence the late windows. Figures: max |F_FE - F_FD| over the window divided by the
 rms of the frequency domain's roughness force over the same window (per wheelset).
+
+The same runs give the bearing force of one slab on the invert (``slab_force``, issue 14)
+against :func:`fst_ros.invert.history.slab_force_history` as the vehicle approaches, crosses
+and leaves the slab: smooth run against ``.smooth``, rough - smooth against ``.roughness``,
+rough against ``.total``, each max |F_FE - F_FD| over the window divided by the peak of the
+force history compared (``|.smooth|`` for the smooth run, ``|.total|`` for the rough one).
 """
 import math
 import time
@@ -21,6 +27,7 @@ import time
 import numpy as np
 import pytest
 
+from fst_ros.invert.history import slab_force_history
 from fst_ros.roughness.profile import HarmonicComponents
 from fst_ros.roughness.response import roughness_response, solve_lines
 from fst_ros.roughness.response import excitation_from_components
@@ -233,3 +240,54 @@ def test_force_lines_sit_at_the_bloch_harmonics(track, vehicle, half_08):
     assert off_fraction <= MARGIN * MEASURED['lines'][0]
     assert line_err.max() <= MARGIN * MEASURED['lines'][1]
     assert line_abs <= MARGIN * MEASURED['lines'][2]
+
+
+#: the slab force histories: (smooth, roughness part, total), max |F_FE - F_FD| over the
+#: window / peak |F_FD| (smooth: of the smooth history; the others: of the rough one, total);
+#: the issue's requirement: 1 % of the peak
+SLAB_MEASURED = {'half 0.8 m': (9.0e-5, 2.0e-4, 2.5e-4), 'car 2.5 m': (9.7e-6, 1.6e-6, 8.9e-6)}
+
+
+def _slab_check(track, vehicle, case, comps, j, x_lo, x_hi, every, name):
+    """Slab j's force history over wheelset 1's chainage [x_lo, x_hi] m (every ``every``-th FE
+    sample) against the frequency domain; asserts SLAB_MEASURED[name] within MARGIN."""
+    fe, smooth = case['fe'], case['smooth']
+    sel = np.flatnonzero((fe.x >= x_lo) & (fe.x <= x_hi))[::every]
+    assert np.isfinite(fe.slab_history(j)[sel]).all()
+    t0 = time.perf_counter()
+    fd = slab_force_history(track, vehicle, kmh(80.0), fe.x[sel], slabs=[j], joint=0.0,
+                            profile=comps, lambda_min=0.1, lambda_max=4.0)
+    t_fd = time.perf_counter() - t0
+    f_rough, f_smooth = fe.slab_history(j)[sel], smooth.slab_history(j)[sel]
+    peak, peak_smooth = np.abs(fd.total[0]).max(), np.abs(fd.smooth[0]).max()
+    err = (np.abs(f_smooth - fd.smooth[0]).max() / peak_smooth,
+           np.abs(f_rough - f_smooth - fd.roughness[0]).max() / peak,
+           np.abs(f_rough - fd.total[0]).max() / peak)
+    print(f'  slab {j}, x = {fe.x[sel][0]:.1f}-{fe.x[sel][-1]:.1f} m (t = {fe.t[sel][0]:.2f}-'
+          f'{fe.t[sel][-1]:.2f} s, {sel.size} samples, FD {t_fd:.1f} s): peak smooth '
+          f'{peak_smooth:.0f} N, rough {peak:.0f} N (roughness part '
+          f'{np.abs(fd.roughness[0]).max():.0f} N); of the peak: smooth {err[0]:.1e}, roughness '
+          f'part {err[1]:.1e}, total {err[2]:.1e}')
+    for e, m in zip(err, SLAB_MEASURED[name]):
+        assert e <= min(MARGIN * m, REQUIRED)
+
+
+def test_slab_force_half_vehicle_08(track, vehicle, half_08):
+    """The force of slab 6 (36-42 m) on the invert as the half vehicle runs from 1.5 slabs
+    before it to 1.5 slabs after it (x = 27-51 m, t = 1.22-2.29 s, after the start-up as in
+    the window of the contact force), smooth and with the 0.8 m roughness: measured smooth
+    9.0e-5 of its peak (108.5 kN; mostly the start-up transient, 1.7e-4 on slab 4), roughness
+    part 2.0e-4 and total 2.5e-4 of the rough peak (154 kN; roughness part up to 49 kN);
+    asserted 3x (and the 1 % requirement)."""
+    L = track.L
+    _slab_check(track, vehicle, half_08, _single(0.8), 6, 4.5 * L, 8.5 * L, 12, 'half 0.8 m')
+
+
+def test_slab_force_car_25(track, car_25):
+    """The reference car over slab 4 (24-30 m), x_1 = 18-48 m (the front wheelset a slab
+    before it to the rear one 3 m past it; t = 0.81-2.16 s), smooth and with the 2.5 m
+    roughness (4 wheelsets): measured smooth 9.7e-6, roughness part 1.6e-6, total 8.9e-6 of
+    the peak (210 kN, a bogie on the slab; roughness part 1.1 kN); asserted 3x (and 1 %)."""
+    L = track.L
+    _slab_check(track, TrainParams.reference(), car_25, _single(2.5), 4, 3 * L, 8 * L, 24,
+                'car 2.5 m')
