@@ -16,7 +16,8 @@ train of vertical cars, :mod:`.car` and :mod:`.train`), :mod:`fst_ros.cli.timedo
 line), :mod:`.exact` (reference solutions of the uniform track) and :mod:`.convergence`
 (refinement studies). Rail roughness (:mod:`.roughness`: :class:`HarmonicRoughness`, a sum of
 cosines, and :func:`lead_in`, its fade-in from the start) enters the contact condition of
-both simulators through their ``roughness=`` argument.
+both simulators through their ``roughness=`` argument. Both report the bearing force of every
+slab on the invert (``slab_force``, ``slab_index`` of their results; :mod:`.slab_force`).
 """
 from fst_ros.timedomain.analysis import SteadyCycle, dmf, mean_force, steady_state_cycle
 from fst_ros.timedomain.profile import SpeedProfile, kmh

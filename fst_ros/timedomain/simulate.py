@@ -40,6 +40,7 @@ from scipy.linalg import lapack
 from fst_ros.timedomain import elements
 from fst_ros.timedomain import mesh as fe_mesh
 from fst_ros.timedomain.profile import SpeedProfile
+from fst_ros.timedomain.slab_force import SlabForces, slab_force_arrays, slab_history
 
 
 @dataclass(frozen=True)
@@ -108,8 +109,9 @@ class FEResult:
     track's own weight is not included (track displacements are measured from its static
     equilibrium), nor the absorbers' dashpots of the end zones; NaN while slab j is outside
     the meshed stretch (the moving window: not yet entered, at rest far ahead of the wheel, or
-    left behind). slab_index (n_slabs,)
-    the consecutive slab numbers j of all the slabs meshed during the run.
+    left behind). slab_index (n_slabs,) the consecutive slab numbers j of all the slabs
+    meshed during the run (the window's slabs plus one per window shift: the array grows as
+    run length times samples, thin long runs with ``record_every``).
     ``info`` holds the numerical settings: element_length h [m], dt [s], steps_per_element,
     n_steps, track_length (meshed length: the moving window, or the whole stretch) [m],
     x_min / x_max (track covered) [m], n_dof, bandwidth, integrator, alpha, margin,
@@ -156,58 +158,6 @@ class FEResult:
         if self.info.get('roughness_components'):
             out['roughness'] = self.roughness
         return out
-
-
-def slab_history(result, j):
-    """Bearing force [N] (nt,) of slab j of an FEResult or FETrainResult (NaN where slab j
-    is not meshed, all NaN for a slab never meshed)."""
-    i = int(j) - int(result.slab_index[0])
-    if 0 <= i < len(result.slab_index):
-        return result.slab_force[i]
-    return np.full(result.t.shape, np.nan)
-
-
-def slab_force_arrays(result):
-    """Column name -> array: t [s], x [m] (leading wheelset), slab_force_<j> [N] per slab."""
-    out = {'t': result.t, 'x': result.x}
-    for j, row in zip(result.slab_index, result.slab_force):
-        out[f'slab_force_{j}'] = row
-    return out
-
-
-class SlabForces:
-    """Recorder of the bearing force [N] of every slab of the mesh on the invert (positive
-    downward): ``k2 S q + c2 S v`` [N] with S = :func:`fst_ros.timedomain.mesh.
-    slab_integral_matrix`, kept per mesh slab with the number of the mesh's first slab;
-    :meth:`shift` follows a one-slab move of the window, :meth:`result` gives
-    (slab_index (n_slabs,), slab_force (n_slabs, n_rec) NaN where not meshed)."""
-
-    def __init__(self, mesh, track, offset, n_rec):
-        S = fe_mesh.slab_integral_matrix(mesh)
-        self.Sk, self.Sc = (float(track.k2) * S).tocsr(), (float(track.c2) * S).tocsr()
-        self.first = int(round((mesh.x_min + offset) / mesh.slab_length))
-        self.slots = np.empty((S.shape[0], n_rec))
-        self.firsts = np.empty(n_rec, dtype=np.int64)
-
-    def shift(self):
-        """The window moved one slab forward."""
-        self.first += 1
-
-    def record(self, k, q, v):
-        """Record sample k: the forces for the DOF displacements q [m, -] and velocities v
-        [m/s, 1/s]."""
-        self.slots[:, k] = self.Sk @ q + self.Sc @ v
-        self.firsts[k] = self.first
-
-    def result(self):
-        """(slab_index (n_slabs,) int, slab_force (n_slabs, n_rec) [N])."""
-        n_ms, n_rec = self.slots.shape
-        lo = int(self.firsts.min())
-        index = np.arange(lo, int(self.firsts.max()) + n_ms)
-        force = np.full((index.size, n_rec), np.nan)
-        rows = (self.firsts - lo)[None, :] + np.arange(n_ms)[:, None]
-        force[rows, np.arange(n_rec)[None, :]] = self.slots
-        return index, force
 
 
 def choose_time_step(h, v_ref, settings):

@@ -44,9 +44,9 @@ import scipy.sparse.linalg as spla
 from fst_ros.timedomain import elements
 from fst_ros.timedomain import mesh as fe_mesh
 from fst_ros.timedomain.car import vehicle_equations
-from fst_ros.timedomain.simulate import (FESettings, SlabForces, _BandedCholesky, _shifted,
-                                         choose_time_step, hht_coefficients, roughness_path,
-                                         slab_force_arrays, slab_history)
+from fst_ros.timedomain.simulate import (FESettings, _BandedCholesky, _shifted,
+                                         choose_time_step, hht_coefficients, roughness_path)
+from fst_ros.timedomain.slab_force import SlabForces, slab_force_arrays, slab_history
 
 #: largest number of rail DOFs under the train for which the flexibility rows/columns are
 #: precomputed in the moving window (beyond: n_w extra solves per step)

@@ -13,6 +13,7 @@ from fst_ros.invert.history import slab_force_history
 from fst_ros.timedomain import FESettings, SpeedProfile, kmh, simulate, simulate_train
 from fst_ros.timedomain import mesh as fe_mesh
 from fst_ros.timedomain.simulate import window_layout
+from fst_ros.timedomain.slab_force import SlabForces
 from fst_ros.vehicle.params import TrainParams
 
 #: measured |sum_j F_j - load| / load at the static state (the static solve's round-off;
@@ -52,6 +53,28 @@ def test_slab_integral_is_exact_for_cubics(track, joints):
     exact = np.array([np.polynomial.Polynomial(c).integ()(x[0] + np.array([s + 1, s]) * L)
                       @ [1.0, -1.0] for s, c in enumerate(coef)])
     np.testing.assert_allclose(S @ q, exact, rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize('joints', ['free', 'continuous'])
+def test_recorder_equals_the_slab_integral(track, joints):
+    """The recorder's forces equal k2 S q + c2 S v (free joints: through its dense blocks, the
+    continuous slab: through S itself)."""
+    tr = track.replace(slab_joints=joints)
+    mesh = fe_mesh.build_mesh(tr, 0.0, 30.0, 8)
+    S = fe_mesh.slab_integral_matrix(mesh)
+    rec = SlabForces(mesh, tr, -12.0, 3)
+    assert (rec.blocks is not None) == (joints == 'free')
+    rng = np.random.default_rng(5)
+    q, v = rng.normal(size=(2, mesh.n_dof)) * [[1e-3], [1e-2]]
+    rec.record(1, q, v)
+    expected = tr.k2 * (S @ q) + tr.c2 * (S @ v)
+    np.testing.assert_allclose(rec.slots[1], expected, rtol=1e-12,
+                               atol=1e-13 * np.abs(expected).max())
+    rec.record(0, q, v)
+    rec.record(2, q, v)
+    index, force = rec.result()
+    np.testing.assert_array_equal(index, np.arange(-2, 3))
+    np.testing.assert_array_equal(force[:, 1], rec.slots[1])
 
 
 def test_static_slab_forces_sum_to_the_wheel_loads(track, vehicle):
