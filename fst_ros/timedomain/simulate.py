@@ -40,6 +40,7 @@ from scipy.linalg import lapack
 from fst_ros.timedomain import elements
 from fst_ros.timedomain import mesh as fe_mesh
 from fst_ros.timedomain.profile import SpeedProfile
+from fst_ros.timedomain.slab_force import SlabForces, slab_force_arrays, slab_history
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,15 @@ class FEResult:
     unloaded configuration: z1 includes the static suspension deflection M1 g / ku),
     roughness the rail roughness r(x) under the wheel [m] (positive downward; zeros without
     roughness).
+    slab_force (n_slabs, nt) [N]: the force of the bearings of slab ``slab_index[i]`` on the
+    invert, the integral over the slab (chainage [j L, (j + 1) L)) of k2 y2 + c2 dy2/dt
+    (exact for the FE interpolation), positive downward (the slab pressing on the invert); the
+    track's own weight is not included (track displacements are measured from its static
+    equilibrium), nor the absorbers' dashpots of the end zones; NaN while slab j is outside
+    the meshed stretch (the moving window: not yet entered, at rest far ahead of the wheel, or
+    left behind). slab_index (n_slabs,) the consecutive slab numbers j of all the slabs
+    meshed during the run (the window's slabs plus one per window shift: the array grows as
+    run length times samples, thin long runs with ``record_every``).
     ``info`` holds the numerical settings: element_length h [m], dt [s], steps_per_element,
     n_steps, track_length (meshed length: the moving window, or the whole stretch) [m],
     x_min / x_max (track covered) [m], n_dof, bandwidth, integrator, alpha, margin,
@@ -121,11 +131,23 @@ class FEResult:
     profile: SpeedProfile
     info: dict = field(default_factory=dict)
     roughness: np.ndarray | None = None
+    slab_force: np.ndarray | None = None
+    slab_index: np.ndarray | None = None
 
     @property
     def phase(self):
         """Slab phase s = x mod L in m, in [0, L)."""
         return np.mod(self.x, self.slab_length)
+
+    def slab_history(self, j):
+        """Bearing force [N] (nt,) of slab j (chainage [j L, (j + 1) L)) on the invert,
+        positive downward; NaN where slab j is not meshed."""
+        return slab_history(self, j)
+
+    def slab_force_arrays(self):
+        """Column name -> array of the slab forces (for CSV output): t, x, then
+        ``slab_force_<j>`` [N] for every slab j of ``slab_index`` (NaN where not meshed)."""
+        return slab_force_arrays(self)
 
     def arrays(self):
         """Column name -> array of the recorded histories (for CSV output; 'roughness' only
@@ -331,8 +353,9 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
     n_rec = n_steps // record_every + 1
     rec = {k: np.empty(n_rec) for k in ('t', 'x', 'v', 'force', 'rail', 'slab', 'z1', 'z2')}
     rec['roughness'] = np.zeros(n_rec)
+    slabs = SlabForces(mesh, track, offset, n_rec)
 
-    def record(k, t, x, e, nw, xi, q, z, force, r=0.0):
+    def record(k, t, x, e, nw, xi, q, v, z, force, r=0.0):
         rec['t'][k] = t
         rec['x'][k] = x
         rec['v'][k] = profile.speed(t)
@@ -342,8 +365,9 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
         rec['z1'][k] = z[0]
         rec['z2'][k] = z[1]
         rec['roughness'][k] = r
+        slabs.record(k, q, v)
 
-    record(0, 0.0, x0, e_prev, n_prev, xi_prev, q, z, force, r_start)
+    record(0, 0.0, x0, e_prev, n_prev, xi_prev, q, v, z, force, r_start)
     y = np.empty(2 * n)
     yv, yq = y[:n], y[n:]
     n_shifts = 0
@@ -358,6 +382,7 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
             # move the window one slab forward: the mesh is identical slab by slab
             offset += L
             n_shifts += 1
+            slabs.shift()
             q, v, a = (_shifted(w, shift_dst, shift_src) for w in (q, v, a))
             e_prev, xi_prev = fe_mesh.locate(mesh, x_prev - offset)
             idx_prev = mesh.elem_rail[e_prev]
@@ -406,11 +431,12 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
         force = new_force
         idx_prev, n_prev, x_prev = idx, nw, x1
         if (step + 1) % record_every == 0:
-            record((step + 1) // record_every, t1, x1, e, nw, xi, q, z, force, r1)
+            record((step + 1) // record_every, t1, x1, e, nw, xi, q, v, z, force, r1)
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
+    slab_index, slab_force = slabs.result()
     info = dict(element_length=h, elements_per_slab=mesh.elements_per_slab, dt=dt,
                 steps_per_element=n_per_el, n_steps=n_steps, duration=n_steps * dt,
                 window=settings.window, track_length=mesh.length,
@@ -423,7 +449,8 @@ def simulate(track, vehicle, profile, duration=None, settings=FESettings(), prog
                 slab_joints=track.slab_joints,
                 roughness_components=0 if roughness is None else roughness.n_components,
                 wall_time=time.perf_counter() - wall0)
-    return FEResult(**rec, weight=vehicle.weight, slab_length=L, profile=profile, info=info)
+    return FEResult(**rec, weight=vehicle.weight, slab_length=L, profile=profile, info=info,
+                    slab_force=slab_force, slab_index=slab_index)
 
 
 class _Flexibility:
