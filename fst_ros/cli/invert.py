@@ -14,7 +14,10 @@ Writes to ``--out`` (default ``out/invert``):
   invert under the train, dB re 1 N, roughness and slab-joint lines), roughness_level_<track>_dB
   (roughness part only), il_discrete_dB, il_continuous_dB (insertion loss against direct
   fixation, positive = isolation), il_discrete_roughness_only_dB; empty bands are blank;
-- ``insertion_loss.png`` (the insertion loss per speed) and ``invert_levels.png`` (the levels);
+- ``slab_third_octaves.csv``: speed_kmh, centre_Hz, slab_level_<track>_dB (the force on one
+  slab length of invert during the passage: band energy, dB re 1 N^2 s, what a point of the
+  tunnel beside it sees), il_slab_discrete_dB, il_slab_continuous_dB;
+- ``insertion_loss.png`` (both insertion losses per speed) and ``invert_levels.png``;
 - unless ``--no-slab-history``: ``slab_force_<v>.csv`` (x_m: chainage of wheelset 1 from the
   joint starting slab 0; force_discrete_N: slab 0's force on the invert, smooth rail;
   force_continuous_N: a slab-length patch of the continuous slab; static_N: the loads on the
@@ -141,27 +144,38 @@ def write_levels(out, results):
             rows.append([f'{kmh:g}', f'{c:.4g}'] + _fmt([col[b] for col in cols]))
     name = 'invert_third_octaves.csv'
     write_csv(out / name, header, rows)
-    return name
+    header = (['speed_kmh', 'centre_Hz'] + [f'slab_level_{t}_dB' for t in TRACKS]
+              + ['il_slab_discrete_dB', 'il_slab_continuous_dB'])
+    rows = []
+    for kmh, il in results:
+        cols = ([il.slab_levels[t] for t in TRACKS] + [il.insertion_loss('discrete', 'slab'),
+                                                       il.insertion_loss('continuous', 'slab')])
+        for b, c in enumerate(il.centres):
+            rows.append([f'{kmh:g}', f'{c:.4g}'] + _fmt([col[b] for col in cols]))
+    write_csv(out / 'slab_third_octaves.csv', header, rows)
+    return [name, 'slab_third_octaves.csv']
 
 
 def figures(out, results, track):
     """insertion_loss.png and invert_levels.png; returns their names."""
     plt = pyplot()
     f0 = track_on_bearings_hz(track)
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for i, (kmh, il) in enumerate(results):
-        col = f'C{i}'
-        ax.semilogx(il.centres, il.insertion_loss('discrete'), '-o', color=col, ms=3,
-                    label=f'{kmh:g} km/h, discrete slabs')
-        ax.semilogx(il.centres, il.insertion_loss('continuous'), '--', color=col,
-                    label=f'{kmh:g} km/h, continuous slab')
-    ax.axhline(0.0, color='k', lw=0.8)
-    ax.axvline(f0, color='grey', ls=':', label=f'track on bearings {f0:.1f} Hz')
-    ax.set(xlabel='third-octave band centre, Hz',
-           ylabel='insertion loss against direct fixation, dB',
-           title='Force on the invert: insertion loss of the floating slab')
-    ax.grid(True, which='both', alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5), sharey=True)
+    for ax, parts, title in ((axes[0], 'all', 'total force on the invert under the vehicle'),
+                             (axes[1], 'slab', 'force on one slab length during the passage')):
+        for i, (kmh, il) in enumerate(results):
+            col = f'C{i}'
+            ax.semilogx(il.centres, il.insertion_loss('discrete', parts), '-o', color=col,
+                        ms=3, label=f'{kmh:g} km/h, discrete slabs')
+            ax.semilogx(il.centres, il.insertion_loss('continuous', parts), '--', color=col,
+                        label=f'{kmh:g} km/h, continuous slab')
+        ax.axhline(0.0, color='k', lw=0.8)
+        ax.axvline(f0, color='grey', ls=':', label=f'track on bearings {f0:.1f} Hz')
+        ax.set(xlabel='third-octave band centre, Hz', title=title)
+        ax.grid(True, which='both', alpha=0.3)
+    axes[0].set_ylabel('insertion loss against direct fixation, dB')
+    axes[0].legend(fontsize=8)
+    fig.suptitle('Insertion loss of the floating slab')
     fig.tight_layout()
     fig.savefig(out / 'insertion_loss.png', dpi=120)
     plt.close(fig)
@@ -264,6 +278,10 @@ def run(case, opts, out):
                                      for v in il.insertion_loss('discrete')],
                      il_continuous_dB=[None if not np.isfinite(v) else float(v)
                                        for v in il.insertion_loss('continuous')],
+                     il_slab_discrete_dB=[None if not np.isfinite(v) else float(v)
+                                          for v in il.insertion_loss('discrete', 'slab')],
+                     il_slab_continuous_dB=[None if not np.isfinite(v) else float(v)
+                                            for v in il.insertion_loss('continuous', 'slab')],
                      joint_bands=joint_bands(il))
         if not opts.no_slab_history:
             names, peaks = slab_history(out, case, kmh)
@@ -271,8 +289,7 @@ def run(case, opts, out):
             entry['slab_history'] = peaks
         entries.append(entry)
     bar.close()
-    written.insert(0, write_levels(out, results))
-    written[1:1] = figures(out, results, case['track'])
+    written[0:0] = write_levels(out, results) + figures(out, results, case['track'])
     summary = dict(program=PROG, vehicle=case['vehicle'], spectrum=opts.spectrum,
                    track=str(opts.track or config_path('track_reference.yaml')),
                    lambda_m=[opts.lambda_min, opts.lambda_max], f_max_Hz=opts.f_max,

@@ -124,7 +124,8 @@ def _lines(lambda_min, lambda_max, f_max, speed, L, n_mu):
 
 def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='periodic-fourier',
                lambda_min=rr.DEFAULT_LAMBDA_MIN, lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None,
-               n_mu=DEFAULT_N_MU, band=rr.DEFAULT_BAND, settings=None, progress=None):
+               n_mu=DEFAULT_N_MU, band=rr.DEFAULT_BAND, settings=None, progress=None,
+               lines=None):
     """Spectrum of the force on the invert for a random roughness, at one constant speed.
 
     Parameters
@@ -148,6 +149,9 @@ def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='period
         Lines per slab wavenumber 2 pi / L (resolution v / (n_mu L) Hz).
     band : int
         Harmonics coupled by the joints, |p - n| <= band.
+    lines : ndarray, optional
+        The contact force per unit roughness of the lines (:func:`contact_lines` on the same
+        grid), when already computed.
 
     Returns
     -------
@@ -166,11 +170,8 @@ def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='period
     if kind == 'discrete' and method == 'closed-form':
         raise ValueError('the closed form is for uniform track (continuous or direct)')
     tkind = 'direct' if kind == 'direct' else 'slab'
-    if closed:
-        A = np.zeros((k.size, model.n_wheelsets, 2 * band + 1), dtype=complex)
-        A[:, :, band] = uniform_transfer_lines(tr, model, speed, k, kind=tkind)
-    else:
-        A = transfer_lines(tr, model, speed, k, band=band, settings=settings, progress=progress)
+    A = (contact_lines(tr, model, speed, k, kind, closed, band, settings, progress)
+         if lines is None else lines)
     q = np.arange(-band, band + 1)
     kq = k[:, None] + 2.0 * math.pi * q[None, :] / L                     # (n_c, nb) rad/m
     T = transmissibility(tr, kq * speed, tkind)
@@ -195,6 +196,17 @@ def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='period
                                     S_smooth=S))
 
 
+def contact_lines(tr, model, speed, k, kind, closed, band, settings=None, progress=None):
+    """Contact force per unit roughness amplitude of the lines k (rad/m): (n_c, n_w, 2 band +
+    1) N/m, by the closed form on uniform track (``closed``) or the Bloch coupling."""
+    if closed:
+        A = np.zeros((k.size, model.n_wheelsets, 2 * band + 1), dtype=complex)
+        A[:, :, band] = uniform_transfer_lines(tr, model, speed, k,
+                                               kind='direct' if kind == 'direct' else 'slab')
+        return A
+    return transfer_lines(tr, model, speed, k, band=band, settings=settings, progress=progress)
+
+
 def _joint_lines(tr, model, speed, kind, tkind, settings):
     """Slab-passing lines (f Hz, invert mean square N^2, contact mean square (n_w, n) N^2)."""
     if kind != 'discrete':
@@ -217,28 +229,51 @@ class InsertionLoss:
     levels: dict                 #: track name -> (n_b,) dB re 1 N (roughness + joints)
     roughness_levels: dict       #: track name -> (n_b,) dB re 1 N, roughness part only
     spectra: dict                #: track name -> InvertSpectrum
+    #: track name -> (n_b,) dB re 1 N^2 s: one slab's force during the passage (band energy)
+    slab_levels: dict = field(default_factory=dict)
+    passages: dict = field(default_factory=dict)   #: track name -> PassageSpectrum
 
     def insertion_loss(self, name, parts='all'):
         """(n_b,) dB: L_direct - L_name (positive: isolation); ``parts`` 'all' or
-        'roughness'. NaN where a band holds no force."""
-        lv = self.levels if parts == 'all' else self.roughness_levels
+        'roughness' (the total force on the invert) or 'slab' (one slab's force during the
+        passage, both parts). NaN where a band holds no force."""
+        lv = {'all': self.levels, 'roughness': self.roughness_levels,
+              'slab': self.slab_levels}[parts]
         with np.errstate(invalid='ignore'):
             out = lv['direct'] - lv[name]
         return np.where(np.isfinite(out), out, np.nan)
 
 
 def insertion_loss(track, train, speed, spectrum, *, tracks=TRACKS, f_lo=DEFAULT_F_LO,
-                   f_hi=None, progress=None, **kwargs):
+                   f_hi=None, passage=True, progress=None, **kwargs):
     """Invert-force spectra of ``tracks`` at one speed and their insertion loss.
 
     ``kwargs`` go to :func:`invert_psd` (lambda_min, lambda_max, f_max, n_mu, band, method,
-    settings). ``f_hi`` (Hz) defaults to the highest roughness frequency. Returns an
-    :class:`InsertionLoss`; 'direct' is always computed (the reference).
+    settings). ``f_hi`` (Hz) defaults to the highest roughness frequency. With ``passage``
+    also one slab's passage spectra (:func:`fst_ros.invert.passage.passage_spectrum`, the
+    same contact-force lines). Returns an :class:`InsertionLoss`; 'direct' is always
+    computed (the reference).
     """
+    from fst_ros.invert.passage import passage_spectrum
     names = list(dict.fromkeys(list(tracks) + ['direct']))
-    spectra = {}
+    model = VehicleModel.from_params(train)
+    spectra, passages = {}, {}
     for name in names:
-        spectra[name] = invert_psd(track, train, speed, spectrum, kind=name, **kwargs)
+        tr = track_variant(track, name)
+        method = kwargs.get('method', 'periodic-fourier')
+        closed = name == 'direct' or (name == 'continuous' and method == 'closed-form')
+        band = kwargs.get('band', rr.DEFAULT_BAND)
+        k = _lines(kwargs.get('lambda_min', rr.DEFAULT_LAMBDA_MIN),
+                   kwargs.get('lambda_max', rr.DEFAULT_LAMBDA_MAX), kwargs.get('f_max'),
+                   float(speed), tr.L, kwargs.get('n_mu', DEFAULT_N_MU))[1]
+        A = contact_lines(tr, model, float(speed), k, name, closed, band,
+                          kwargs.get('settings'))
+        spectra[name] = invert_psd(track, model, speed, spectrum, kind=name, lines=A,
+                                   **kwargs)
+        if passage:
+            passages[name] = passage_spectrum(
+                track, model, speed, spectrum, kind=name, lines=A,
+                **{key: val for key, val in kwargs.items() if key != 'method'})
         if progress is not None:
             progress(name)
     top = f_hi or min(s.f_top for s in spectra.values())
@@ -246,5 +281,7 @@ def insertion_loss(track, train, speed, spectrum, *, tracks=TRACKS, f_lo=DEFAULT
     for name, sp in spectra.items():
         centres, levels[name] = sp.third_octaves(f_lo, top)
         rough[name] = sp.third_octaves(f_lo, top, parts=('roughness',))[1]
+    slab = {name: ps.third_octaves(f_lo, top)[1] for name, ps in passages.items()}
     return InsertionLoss(speed=float(speed), centres=centres, levels=levels,
-                         roughness_levels=rough, spectra=spectra)
+                         roughness_levels=rough, spectra=spectra, slab_levels=slab,
+                         passages=passages)

@@ -70,14 +70,18 @@ def test_documented_default_run(default_run):
     table = {(float(r['speed_kmh']), float(r['centre_Hz'])): r for r in rows}
     # the README's table, to the printed decimal
     readme = _readme_section()
+    slab = {(float(r['speed_kmh']), float(r['centre_Hz'])): r
+            for r in _rows(out / 'slab_third_octaves.csv')}
     lines = [ln for ln in readme.splitlines() if re.match(r'\| [\d.]+ \|', ln)]
-    assert len(lines) == 6
-    for ln in lines:
+    assert len(lines) == 10
+    for i, ln in enumerate(lines):
         cells = [c.strip() for c in ln.strip('|').split('|')]
         band = float(cells[0])
-        for col, key in ((1, 'il_discrete_dB'), (2, 'il_continuous_dB')):
+        source, keys = ((table, ('il_discrete_dB', 'il_continuous_dB')) if i < 6 else
+                        (slab, ('il_slab_discrete_dB', 'il_slab_continuous_dB')))
+        for col, key in zip((1, 2), keys):
             for kmh, printed in zip((40.0, 60.0, 80.0), cells[col].split(' / ')):
-                row = next(r for (v, c), r in table.items()
+                row = next(r for (v, c), r in source.items()
                            if v == kmh and abs(c / band - 1) < 0.01)
                 assert round(float(row[key]), 1) == _num(printed), (band, kmh, key)
     # the joints change little above 50 Hz (within 0.5 dB), as the README says
