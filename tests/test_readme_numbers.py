@@ -235,6 +235,28 @@ def _fe_measured():
     return module.MEASURED
 
 
+def _module_of(path, name):
+    spec = importlib.util.spec_from_file_location(name, REPO / 'tests' / 'timedomain' / path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_slab_force_validation_is_the_fe_tests_figures():
+    """The README's FE slab-force figures are those the FE tests measure and assert."""
+    fd = _module_of('test_fe_roughness_vs_frequency_domain.py', '_fe_slab_measured')
+    static = _module_of('test_fe_slab_force.py', '_fe_slab_static')
+    for name, label in (('half 0.8 m', 'half vehicle, 0.8 m roughness, slab 6'),
+                        ('car 2.5 m', 'reference car, 2.5 m roughness, slab 4')):
+        cells = _find(rf'\| {re.escape(label)} \| (\S+) \| (\S+) \| (\S+) \|', VALIDATION)
+        assert list(cells) == [_sci(v) for v in fd.SLAB_MEASURED[name]]
+    half, car, at_rest = _find(r'slab forces sum to the wheel loads within (\S+) \(half '
+                               r'vehicle\) and (\S+) \(the car\) and agree with the frequency '
+                               r'domain at v = 0 to (\S+) W', VALIDATION)
+    assert [half, car, at_rest] == [_sci(static.STATIC_SUM['half']),
+                                    _sci(static.STATIC_SUM['car']), _sci(static.STATIC_FD)]
+
+
 def test_validation_table_fe_columns_are_the_fe_tests_figures():
     measured = _fe_measured()
     rows = _validation_rows()

@@ -7,6 +7,10 @@ Examples::
     python -m fst_ros.cli.timedomain --speed 300 --zeta 0.5 --joints continuous
     python -m fst_ros.cli.timedomain --train config/train_reference.yaml --speed 80 --out out/tr
 
+``slab_forces.csv`` holds t [s], x [m] (the (leading) wheelset's position) and slab_force_<j>
+[N]: the force slab j (chainage [j L, (j + 1) L)) puts on the invert, k2 y2 + c2 dy2/dt
+integrated over it (downward positive; empty (nan) while the slab is outside the mesh).
+
 With ``--train`` the vehicle is a train of cars (TrainParams): one CSV column per wheelset and
 vehicle DOF, the steady cycle against the leading wheelset's slab phase, and one PNG per
 wheelset (``wheelset_<j>.png``).
@@ -168,6 +172,7 @@ def main(args=None):
     result = simulate(track, vehicle, profile, duration=duration, settings=settings,
                       progress=not args.no_progress)
     write_csv(out / 'run.csv', result.arrays())
+    write_csv(out / 'slab_forces.csv', result.slab_force_arrays())
     summary = dict(result.info, speed_kmh=args.speed, weight=result.weight,
                    zeta=vehicle.zeta, kH=vehicle.kH, track=track.to_dict(),
                    vehicle=vehicle.to_dict(), profile=dict(v0=profile.v0, accel=profile.accel,
@@ -198,7 +203,8 @@ def main(args=None):
     if 'dmf_max' in summary:
         print('DMF max {dmf_max:.5f}, min {dmf_min:.5f}, periodicity {periodicity:.2e}'
               .format(**summary))
-    print(f'wrote {out}/run.csv' + ('' if args.no_plot else f', {out}/run.png'))
+    print(f'wrote {out}/run.csv, {out}/slab_forces.csv'
+          + ('' if args.no_plot else f', {out}/run.png'))
     return 0
 
 
@@ -260,6 +266,7 @@ def train_main(args):
     result = fe_train.simulate_train(track, train, profile, duration=duration,
                                      settings=settings, progress=not args.no_progress)
     write_csv(out / 'run.csv', result.arrays())
+    write_csv(out / 'slab_forces.csv', result.slab_force_arrays())
     summary = dict(result.info, speed_kmh=args.speed, static_loads=result.static_loads.tolist(),
                    offsets=result.offsets.tolist(), track=track.to_dict(),
                    train=train.to_dict())
@@ -285,6 +292,6 @@ def train_main(args):
     if 'dmf' in summary:
         print('DMF per wheelset (max, min): ' + ', '.join(
             f'{a:.5f}/{b:.5f}' for a, b in summary['dmf']))
-    print(f'wrote {out}/run.csv, {out}/steady_cycle.csv' + (
+    print(f'wrote {out}/run.csv, {out}/slab_forces.csv, {out}/steady_cycle.csv' + (
         '' if args.no_plot else f', {out}/wheelset_*.png'))
     return 0
