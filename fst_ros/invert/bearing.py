@@ -145,7 +145,7 @@ def slab_force_receptance(track, speed, s, *, omega0=0.0, harmonics=(0,), settin
                        info=dict(core_half_width=X, final_panels=res.n_panels))
 
 
-def bearing_force_density(track, speed, s, x, *, omega0=0.0, harmonic=0, settings=None):
+def bearing_force_density(track, speed, s, x, *, omega0=0.0, harmonics=(0,), settings=None):
     """Distributed bearing force q (N/m per N of load) at x when a moving load is at s.
 
     Parameters
@@ -155,14 +155,14 @@ def bearing_force_density(track, speed, s, x, *, omega0=0.0, harmonic=0, setting
         m/s (>= 0) and rad/s.
     s, x : array_like (broadcast together)
         Load position and observed point, m from a slab joint (x may be on any slab).
-    harmonic : int
-        Load harmonic n (load ``exp(i (w0 + w_n) t) delta(x - v t)``).
+    harmonics : sequence of int, length Nn
+        Load harmonics n (load ``exp(i (w0 + w_n) t) delta(x - v t)``).
 
     Returns
     -------
     PFResult
-        value (shape of s and x broadcast) complex: ``q = Re value exp(i (w0 + w_n) t)`` N/m
-        downward on the invert, ``(k2 + i c2 Omega) y2`` node by node.
+        value (shape of s and x broadcast + (Nn,)) complex: ``q = Re value exp(i (w0 + w_n)
+        t)`` N/m downward on the invert, ``(k2 + i c2 Omega) y2`` node by node.
     """
     speed = pf._check_speed(speed)
     settings = settings or pf.QuadratureSettings()
@@ -178,9 +178,10 @@ def bearing_force_density(track, speed, s, x, *, omega0=0.0, harmonic=0, setting
             pr.F = pr.F * K2[:, None, None]
         return [pr]
 
-    res = pf._integrate(track, speed, float(omega0), [int(harmonic)], abs(int(harmonic)),
+    harm = np.atleast_1d(np.asarray(harmonics, dtype=int))
+    res = pf._integrate(track, speed, float(omega0), harm, int(np.abs(harm).max(initial=0)),
                         settings, projections)
-    res.value = res.value[0, :, 0].reshape(shape)
+    res.value = res.value[0].reshape(shape + (harm.size,))
     return res
 
 

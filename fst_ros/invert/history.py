@@ -16,7 +16,10 @@ with ``v t = x_1 - joint`` and G the slab-force receptance of :mod:`.bearing`:
   ``(mu + m + q) 2 pi v / L``, i.e. ``w0 = mu 2 pi v / L`` and n = m + q.
 
 The total force on the whole invert is exact per line (:func:`.uniform.transmissibility`):
-``sum_j F_j = Re sum T(w) P_w`` (:meth:`SlabForceHistory.total_invert`).
+``sum_j F_j = Re sum T(w) P_w`` (:meth:`SlabForceHistory.total_invert`). The same sum with the
+distributed force per unit load (:func:`.bearing.bearing_force_density`) gives q(x, t) at
+fixed points of the invert (:func:`bearing_force_field`); :func:`vehicle_sum` is the sum for
+any such output.
 
 Units: N (forces, downward on the invert / compressive contact positive), m, m/s.
 """
@@ -27,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fst_ros.invert.bearing import slab_force_receptance
+from fst_ros.invert.bearing import bearing_force_density, slab_force_receptance
 from fst_ros.invert.uniform import transmissibility
 from fst_ros.roughness import response as rr
 from fst_ros.track.periodic_fourier import QuadratureSettings
@@ -83,7 +86,8 @@ class SlabForceHistory:
 
 
 def _receptance_at(track, speed, positions, omega0, harmonics, settings, progress):
-    """G_n(s) (n_pos, Nn) at positions (m), in chunks of :data:`CHUNK` unique positions."""
+    """G_n(s) (positions.shape + (Nn,)) at positions (m), in chunks of :data:`CHUNK` unique
+    positions; and the worst quadrature error estimate."""
     key = np.round(np.asarray(positions, dtype=float) * 1e9).astype(np.int64)
     uniq, inv = np.unique(key, return_inverse=True)
     s = uniq / 1e9
@@ -99,56 +103,90 @@ def _receptance_at(track, speed, positions, omega0, harmonics, settings, progres
     return out[inv.ravel()].reshape(np.shape(positions) + (len(harmonics),)), worst
 
 
-def _positions(x, joint, offsets, slabs, L):
-    """(n_slabs, n_w, n_x) position of wheelset w from the left joint of slab j, m."""
-    return ((x - joint)[None, None, :] + offsets[None, :, None]
-            - (slabs * L)[:, None, None])
+def slab_kernel(track, slabs, settings=None, progress=None):
+    """Kernel of :func:`vehicle_sum` for the force of slabs j (N per N of load): loads at
+    positions p (n_w, n_x) from joint 0 -> (n_slabs, n_w, n_x, Nn), error."""
+    L = track.L
+
+    def kernel(speed, pos, omega0, harm):
+        rel = pos[None] - (np.asarray(slabs) * L)[:, None, None]
+        return _receptance_at(track, speed, rel, omega0, harm, settings, progress)
+    return kernel
 
 
-def smooth_history(track, model, speed, x, slabs, joint, S=None, settings=None, progress=None):
-    """Smooth-rail slab forces (n_slabs, n_x) and total invert force (n_x,), N; the solution."""
+def density_kernel(track, points, settings=None):
+    """Kernel of :func:`vehicle_sum` for the distributed bearing force (N/m per N) at the
+    invert points (m from joint 0): -> (n_points, n_w, n_x, Nn), error."""
+    pts = np.asarray(points, dtype=float)
+
+    def kernel(speed, pos, omega0, harm):
+        res = bearing_force_density(track, speed, pos[None], pts[:, None, None],
+                                    omega0=omega0, harmonics=harm, settings=settings)
+        return res.value, res.rel_error
+    return kernel
+
+
+def vehicle_sum(track, model, speed, x, joint, kernel, *, exc=None, band=rr.DEFAULT_BAND,
+                S=None, settings=None):
+    """A linear output of the contact forces (module docstring), smooth part and roughness.
+
+    ``kernel(speed, positions (n_w, n_x) m from the joint, omega0, harmonics)`` returns the
+    output per unit moving load harmonic, (n_out, n_w, n_x, Nn), and its error estimate.
+    Returns (smooth (n_out, n_x), roughness (n_out, n_x), invert total smooth (n_x,), invert
+    total roughness (n_x,), info); the invert totals are exact per line.
+    """
+    L = track.L
+    x = np.asarray(x, dtype=float)
+    pos = (x - joint)[None, :] + model.offsets[:, None]                     # (n_w, n_x)
     sol = steady_response(track, model, speed, S=S)
-    L = track.L
     harm = np.arange(-sol.S, sol.S + 1)
-    pos = _positions(x, joint, model.offsets, slabs, L)
-    G, err = _receptance_at(track, speed, pos, 0.0, harm, settings, progress)
-    ph = np.exp(2j * math.pi * np.outer(x - joint, harm) / L)          # (n_x, Nn)
-    F = np.einsum('wn,jwxn,xn->jx', sol.force, G, ph).real
+    K, err = kernel(speed, pos, 0.0, harm)
+    ph = np.exp(2j * math.pi * np.outer(x - joint, harm) / L)              # (n_x, Nn)
+    smooth = np.einsum('wn,jwxn,xn->jx', sol.force, K, ph).real
     T = transmissibility(track, 2.0 * math.pi * harm * speed / L)
-    total = (ph @ (T * sol.force.sum(axis=0))).real
-    return F, total, dict(S=sol.S, smooth_rel_error=err)
-
-
-def roughness_history(track, model, speed, x, slabs, joint, exc, band, settings=None,
-                      progress=None):
-    """Roughness slab forces (n_slabs, n_x) and total invert force (n_x,), N."""
-    L = track.L
-    n_x = np.size(x)
-    F = np.zeros((slabs.size, n_x))
-    total = np.zeros(n_x)
-    if speed <= 0.0 or exc.k.size == 0:
-        return F, total, dict(n_lines=0)
+    total_s = (ph @ (T * sol.force.sum(axis=0))).real
+    rough = np.zeros_like(smooth)
+    total_r = np.zeros(x.size)
+    info = dict(S=sol.S, smooth_rel_error=err)
+    if exc is None or speed <= 0.0 or exc.k.size == 0:
+        return smooth, rough, total_s, total_r, info
     amp = rr.solve_lines(track, model, speed, exc, band=band, settings=settings)[0]
-    pos = _positions(x, joint, model.offsets, slabs, L)
     q = np.arange(-band, band + 1)
     omega_L = 2.0 * math.pi * speed / L
     worst = 0.0
     for mu, idx, m in rr.group_by_mu(exc.k, L):
-        harm = np.unique((m[:, None] + q[None, :]).ravel())
-        G, err = _receptance_at(track, speed, pos, mu * omega_L, harm, settings, None)
+        hg = np.unique((m[:, None] + q[None, :]).ravel())
+        K, err = kernel(speed, pos, mu * omega_L, hg)
         worst = max(worst, err)
-        col = np.searchsorted(harm, m[:, None] + q[None, :])           # (n_i, nb)
-        # amplitude per (wheelset, harmonic) of this mu group
-        A = np.zeros((model.n_wheelsets, harm.size), dtype=complex)
+        col = np.searchsorted(hg, m[:, None] + q[None, :])                  # (n_i, nb)
+        A = np.zeros((model.n_wheelsets, hg.size), dtype=complex)       # per (w, harmonic)
         for i, ci in zip(idx, col):
             np.add.at(A, (slice(None), ci), amp[i])
-        ph = np.exp(2j * math.pi * np.outer(x - joint, mu + harm) / L)  # (n_x, Nn)
-        F += np.einsum('wn,jwxn,xn->jx', A, G, ph).real
-        T = transmissibility(track, (mu + harm) * omega_L)
-        total += (ph @ (T * A.sum(axis=0))).real
-        if progress is not None:
-            progress(1)
-    return F, total, dict(n_lines=int(exc.k.size), roughness_rel_error=worst)
+        ph = np.exp(2j * math.pi * np.outer(x - joint, mu + hg) / L)       # (n_x, Nn)
+        rough += np.einsum('wn,jwxn,xn->jx', A, K, ph).real
+        T = transmissibility(track, (mu + hg) * omega_L)
+        total_r += (ph @ (T * A.sum(axis=0))).real
+    info.update(n_lines=int(exc.k.size), roughness_rel_error=worst)
+    return smooth, rough, total_s, total_r, info
+
+
+def _excitation(track, model, speed, profile, joint, lambda_min, lambda_max, f_max, periodic,
+                pad):
+    """The roughness lines of a profile in the band, in chainage from the joint (or None)."""
+    if profile is None:
+        return None
+    exc, _, nyq = rr.profile_excitation(model, profile, track.L, periodic=periodic, pad=pad)
+    lam_min = max(rr.DEFAULT_LAMBDA_MIN, nyq) if lambda_min is None else float(lambda_min)
+    exc = rr.select_band(exc, speed, lam_min, float(lambda_max), f_max)
+    exc.R = exc.R * np.exp(1j * exc.k * float(joint))[:, None]
+    return exc
+
+
+def _check(speed, x):
+    speed = float(speed)
+    if not (math.isfinite(speed) and speed >= 0.0):
+        raise ValueError(f'speed must be finite and >= 0 m/s, got {speed}')
+    return speed, np.atleast_1d(np.asarray(x, dtype=float))
 
 
 def slab_force_history(track, train, speed, x, *, slabs=(0,), joint=0.0, profile=None,
@@ -184,25 +222,40 @@ def slab_force_history(track, train, speed, x, *, slabs=(0,), joint=0.0, profile
         Forces in N, downward on the invert (the static part sums to the wheel loads).
     """
     model = VehicleModel.from_params(train)
-    speed = float(speed)
-    if not (math.isfinite(speed) and speed >= 0.0):
-        raise ValueError(f'speed must be finite and >= 0 m/s, got {speed}')
-    x = np.atleast_1d(np.asarray(x, dtype=float))
+    speed, x = _check(speed, x)
     slabs = np.atleast_1d(np.asarray(slabs, dtype=int))
     settings = settings or QuadratureSettings(rtol=DEFAULT_RTOL)
-    Fs, Ts, info = smooth_history(track, model, speed, x, slabs, float(joint), S, settings,
-                                  progress)
-    Fr = np.zeros_like(Fs)
-    Tr = np.zeros_like(Ts)
-    if profile is not None:
-        exc, _, nyq = rr.profile_excitation(model, profile, track.L, periodic=periodic, pad=pad)
-        lam_min = max(rr.DEFAULT_LAMBDA_MIN, nyq) if lambda_min is None else float(lambda_min)
-        exc = rr.select_band(exc, speed, lam_min, float(lambda_max), f_max)
-        exc.R = exc.R * np.exp(1j * exc.k * float(joint))[:, None]
-        Fr, Tr, more = roughness_history(track, model, speed, x, slabs, float(joint), exc,
-                                         band, settings)
-        info.update(more)
+    exc = _excitation(track, model, speed, profile, joint, lambda_min, lambda_max, f_max,
+                      periodic, pad)
+    Fs, Fr, Ts, Tr, info = vehicle_sum(track, model, speed, x, float(joint),
+                                       slab_kernel(track, slabs, settings, progress), exc=exc,
+                                       band=band, S=S, settings=settings)
     return SlabForceHistory(speed=speed, L=track.L, joint=float(joint), slabs=slabs, x=x,
                             offsets=model.offsets.copy(), static_loads=model.static_loads.copy(),
                             smooth=Fs, roughness=Fr, invert_smooth=Ts, invert_roughness=Tr,
                             info=info)
+
+
+def bearing_force_field(track, train, speed, x, points, *, joint=0.0, profile=None,
+                        lambda_min=None, lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None,
+                        band=rr.DEFAULT_BAND, periodic=None, pad=rr.DEFAULT_PAD, S=None,
+                        settings=None):
+    """The distributed force q = k2 y2 + c2 dy2/dt on the invert at fixed points, N/m.
+
+    Parameters as :func:`slab_force_history`; ``points`` (n_p,) chainages on the invert (m).
+
+    Returns
+    -------
+    smooth, roughness : ndarray (n_p, n_x)
+        N/m downward on the invert at each point against wheelset 1's chainage x.
+    """
+    model = VehicleModel.from_params(train)
+    speed, x = _check(speed, x)
+    settings = settings or QuadratureSettings(rtol=DEFAULT_RTOL)
+    exc = _excitation(track, model, speed, profile, joint, lambda_min, lambda_max, f_max,
+                      periodic, pad)
+    pts = np.atleast_1d(np.asarray(points, dtype=float)) - float(joint)
+    qs, qr = vehicle_sum(track, model, speed, x, float(joint),
+                         density_kernel(track, pts, settings), exc=exc, band=band, S=S,
+                         settings=settings)[:2]
+    return qs, qr

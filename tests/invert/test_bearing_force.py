@@ -124,8 +124,8 @@ def test_distributed_force_integrates_to_the_slab_force(track):
     s = 2.2
     xg, wg = np.polynomial.legendre.leggauss(40)
     x = 0.5 * track.L * (xg + 1.0)
-    q = bearing.bearing_force_density(track, V80, s, x, omega0=w0, harmonic=1,
-                                      settings=TIGHT).value
+    q = bearing.bearing_force_density(track, V80, s, x, omega0=w0, harmonics=[1],
+                                      settings=TIGHT).value[:, 0]
     F = bearing.slab_force_receptance(track, V80, [s], omega0=w0, harmonics=[1],
                                       settings=TIGHT).value[0, 0]
     assert abs(0.5 * track.L * np.sum(wg * q) - F) < 1e-10 * abs(F)

@@ -4,7 +4,9 @@ Measured (assertions about 3x): the reference half vehicle at 80 km/h with a 0.8
 61 slabs summed against the exact total-invert lines: smooth part 1.2e-9 of the static load,
 roughness part 6.5e-9 of its peak; slab j's history is slab 0's shifted by j L to 8.7e-10 of
 its peak; the continuous slab's invert-force PSD by Periodic-Fourier against the residue
-closed form 1.1e-14 (half vehicle) and 2.1e-11 (the car), its band levels 8.8e-10 dB.
+closed form 1.1e-14 (half vehicle) and 2.1e-11 (the car), its band levels 8.8e-10 dB; the
+distributed force q(x) integrated over a slab (24 Gauss points) against the slab's force,
+smooth 1.0e-9, roughness part 2.0e-8 (both at the quadrature tolerance 1e-7).
 """
 import math
 
@@ -110,3 +112,18 @@ def test_insertion_loss_physics(track):
     lines_only = il.levels['discrete'] - il.roughness_levels['discrete']
     assert np.nanmax(lines_only[c < 12.0]) > 3.0
     assert np.abs(lines_only[c >= 50.0]).max() < 1e-6
+
+
+def test_the_distributed_force_integrates_to_the_slab_force(track):
+    """q(x) at Gauss points over slab 1, smooth and rough, against slab 1's force."""
+    from fst_ros.invert.history import bearing_force_field
+    veh = VehicleParams.reference()
+    x = np.array([4.0, 7.3, 10.0])
+    xg, wg = np.polynomial.legendre.leggauss(24)
+    pts = track.L * (1.5 + 0.5 * xg)
+    qs, qr = bearing_force_field(track, veh, V80, x, pts, profile=ROUGH)
+    h = slab_force_history(track, veh, V80, x, slabs=[1], profile=ROUGH)
+    Fs = 0.5 * track.L * wg @ qs
+    Fr = 0.5 * track.L * wg @ qr
+    assert np.abs(Fs - h.smooth[0]).max() < 3e-9 * h.smooth.max()
+    assert np.abs(Fr - h.roughness[0]).max() < 6e-8 * np.abs(h.roughness).max()
