@@ -20,8 +20,8 @@ Writes to ``--out`` (default ``out/invert``):
 - ``insertion_loss.png`` (both insertion losses per speed) and ``invert_levels.png``;
 - unless ``--no-slab-history``: ``slab_force_<v>.csv`` (x_m: chainage of wheelset 1 from the
   joint starting slab 0; force_discrete_N: slab 0's force on the invert, smooth rail;
-  force_continuous_N: a slab-length patch of the continuous slab; static_N: the loads on the
-  rail) and ``slab_force_<v>.png``;
+  force_continuous_N / force_direct_N: a slab length of invert under the continuous slab /
+  direct fixation; static_N: the loads on the rail) and ``slab_force_<v>.png``;
 - last ``summary.json`` + ``summary.txt`` (rms forces, levels, the bands where the joints
   change the insertion loss by more than 1 dB, timing). A directory without ``summary.json``
   holds an unfinished run.
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fst_ros.invert.history import slab_force_history
+from fst_ros.invert.passage import smooth_passage
 from fst_ros.invert.spectrum import DEFAULT_F_LO, DEFAULT_N_MU, TRACKS, insertion_loss
 from fst_ros.invert.uniform import track_on_bearings_hz
 from fst_ros.outputs import out_dir, progress_bar, pyplot, write_csv
@@ -195,42 +195,39 @@ def figures(out, results, track):
 
 
 def slab_history(out, case, kmh):
-    """slab_force_<v>.csv and .png (smooth rail, discrete slab against the continuous patch)."""
-    import dataclasses
+    """slab_force_<v>.csv and .png: one slab's force as the vehicle passes, smooth rail, for
+    the three tracks (:func:`fst_ros.invert.passage.smooth_passage`)."""
     track, model = case['track'], case['model']
     L = track.L
-    a = model.offsets
-    x = np.arange(-3.0 * L, 4.0 * L - a.min(), L / 24.0)    # approach, cross, leave
-    runs = {}
-    for name in ('discrete', 'continuous'):
-        tr = dataclasses.replace(track, slab_joints='free' if name == 'discrete'
-                                 else 'continuous')
-        runs[name] = slab_force_history(tr, model, kmh / 3.6, x, slabs=[0])
+    x = np.arange(-3.0 * L, 4.0 * L - model.offsets.min(), L / 48.0)   # approach, leave
+    force = {name: smooth_passage(track, model, kmh / 3.6, x, kind=name) for name in TRACKS}
     tag = f'{kmh:g}kmh'
     W = model.static_loads.sum()
-    rows = [[f'{xi:.4f}', f'{fd:.3f}', f'{fc:.3f}', f'{W:.1f}'] for xi, fd, fc in
-            zip(x, runs['discrete'].smooth[0], runs['continuous'].smooth[0])]
+    rows = [[f'{xi:.4f}'] + [f'{force[t][i]:.3f}' for t in TRACKS] + [f'{W:.1f}']
+            for i, xi in enumerate(x)]
     write_csv(out / f'slab_force_{tag}.csv',
-              ['x_m', 'force_discrete_N', 'force_continuous_N', 'static_N'], rows)
+              ['x_m'] + [f'force_{t}_N' for t in TRACKS] + ['static_N'], rows)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(x, runs['discrete'].smooth[0] / 1e3, label='slab 0, discrete slabs')
-    ax.plot(x, runs['continuous'].smooth[0] / 1e3, '--', label='0 < x < L, continuous slab')
+    labels = dict(discrete='slab 0, discrete slabs', continuous='0 < x < L, continuous slab',
+                  direct='0 < x < L, direct fixation')
+    for t, style in zip(TRACKS, ('-', '--', '-.')):
+        ax.plot(x, force[t] / 1e3, style, label=labels[t])
     for xa in (0.0, L):
         ax.axvline(xa, color='grey', ls=':')
     ax.set(xlabel='chainage of wheelset 1 from the slab\'s first joint, m',
            ylabel='force on the invert, kN',
-           title=f'{case["vehicle"].split()[0]} {case["vehicle"].split()[1]} at {kmh:g} '
-                 f'km/h, smooth rail (wheel loads {W / 1e3:.0f} kN)')
+           title=f'{" ".join(case["vehicle"].split()[:2])} at {kmh:g} km/h, smooth rail '
+                 f'(wheel loads {W / 1e3:.0f} kN)')
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / f'slab_force_{tag}.png', dpi=120)
     plt.close(fig)
-    d, c = runs['discrete'].smooth[0], runs['continuous'].smooth[0]
     return ([f'slab_force_{tag}.csv', f'slab_force_{tag}.png'],
-            dict(peak_discrete_N=float(d.max()), peak_continuous_N=float(c.max()),
-                 static_N=float(W)))
+            dict(peak_discrete_N=float(force['discrete'].max()),
+                 peak_continuous_N=float(force['continuous'].max()),
+                 peak_direct_N=float(force['direct'].max()), static_N=float(W)))
 
 
 def joint_bands(il):

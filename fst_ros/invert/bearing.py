@@ -72,7 +72,7 @@ def slab_integrals(track, sol):
         # with -lam; both bounded by L
         sign = np.where(xref > 0.0, -1.0, 1.0)
         waves = sol.u[:, 1, :] * L * _mean_exp(sign * sol.lam * L)   # (N, nw)
-        out = out + np.einsum('Nw,Nwn->Nn', waves, sol.coef)
+        out = out + np.matmul(waves[:, None, :], sol.coef)[:, 0, :]
     return out
 
 

@@ -148,10 +148,51 @@ def passage_spectrum(track, train, speed, spectrum, *, kind='discrete',
         E = np.exp(1j * np.outer(xi, model.offsets))                          # (2 n_f, n_w)
         ph = np.exp(-2j * math.pi * np.outer(model.offsets, hg) / L)          # (n_w, Nn)
         col = np.searchsorted(hg, m_g[:, None] + q[None, :])
-        for c, cols in zip(idx, col):
-            amp = np.zeros((model.n_wheelsets, hg.size), dtype=complex)
-            amp[:, cols] = A[c]
-            Z = np.einsum('wn,on,ow->o', ph * amp, B, E) / speed
-            rough += G[c] * (np.abs(Z[:f.size]) ** 2 + np.abs(Z[f.size:]) ** 2)
+        amp = np.zeros((model.n_wheelsets, hg.size, idx.size), dtype=complex)
+        for i, cols in enumerate(col):
+            amp[:, cols, i] = A[idx[i]]
+        amp *= ph[:, :, None]
+        Z = sum((B * E[:, w, None]) @ amp[w] for w in range(model.n_wheelsets)) / speed
+        rough += (np.abs(Z[:f.size]) ** 2 + np.abs(Z[f.size:]) ** 2) @ G[idx]
     return PassageSpectrum(speed=speed, track=kind, f=f, df=float(df), smooth=smooth,
                            roughness=rough, info=dict(n_lines=int(k.size), n_mu=int(n_mu)))
+
+
+def smooth_passage(track, train, speed, x, *, kind='discrete', df=DEFAULT_DF, f_top=None,
+                   settings=None):
+    """Slab 0's force on the invert (N) on smooth rail against wheelset 1's chainage x (m, from
+    the joint starting slab 0), from the exact transform (module docstring) by a direct
+    inverse Fourier sum: ``F(t) = df sum_k F^(2 pi f_k) exp(2 pi i f_k t)`` over
+    ``f_k = (k + 1/2) df``, |f_k| <= ``f_top`` (default: every harmonic of the steady solution
+    and the static loads' passage, until the transform is negligible), t = x / v.
+
+    ``kind`` 'discrete', 'continuous' (a slab length of it) or 'direct' (a slab length of
+    invert under the pads). The sum is periodic in t over 1/df (20 s at the default): x must
+    span less than v / df.
+    """
+    speed = float(speed)
+    if not (math.isfinite(speed) and speed > 0.0):
+        raise ValueError(f'the passage needs a speed > 0 m/s, got {speed}')
+    model = VehicleModel.from_params(train)
+    tr = track_variant(track, kind)
+    tkind = 'direct' if kind == 'direct' else 'slab'
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    if np.ptp(x) >= speed / df:
+        raise ValueError(f'x spans {np.ptp(x):g} m, more than v / df = {speed / df:g} m')
+    if kind == 'discrete':
+        sol = steady_response(tr, model, speed, settings=settings)
+        harm, P = np.arange(-sol.S, sol.S + 1), sol.force
+    else:
+        harm, P = np.array([0]), model.static_loads[:, None].astype(complex)
+    if f_top is None:
+        # the harmonics plus the static passage's band (wavenumbers of the track, ~ 4 rad/m)
+        f_top = (harm.max() + 1) * speed / tr.L + 8.0 * speed / (2.0 * math.pi)
+    f = (np.arange(int(math.ceil(f_top / df))) + 0.5) * df
+    w = 2.0 * math.pi * np.concatenate([-f[::-1], f])
+    Z = passage_transform(tr, speed, w, 0.0, P, harm, model.offsets, tkind)
+    t = x / speed
+    step = max(1, int(2 ** 22 // w.size))
+    out = np.empty(x.size)
+    for c in range(0, x.size, step):
+        out[c:c + step] = (np.exp(1j * np.outer(t[c:c + step], w)) @ Z).real * df
+    return out

@@ -98,8 +98,10 @@ def test_documented_default_run(default_run):
     m = re.search(r'carries up to ([\d.]+) kN, ([\d.]+) times the wheel load', text)
     assert m and round(hist['peak_discrete_N'] / 1e3, 1) == float(m.group(1))
     assert round(hist['peak_discrete_N'] / hist['static_N'], 3) == float(m.group(2))
-    m = re.search(r'continuous slab carries at most ([\d.]+) kN', text)
+    m = re.search(r'continuous slab carries at most ([\d.]+) kN \(and of direct fixation '
+                  r'([\d.]+) kN', text)
     assert m and round(hist['peak_continuous_N'] / 1e3, 1) == float(m.group(1))
+    assert round(hist['peak_direct_N'] / 1e3, 1) == float(m.group(2))
     # the slab history CSV: approach, cross, leave; the static loads' share is the whole load
     h = _rows(out / 'slab_force_80kmh.csv')
     f = np.array([float(r['force_discrete_N']) for r in h])

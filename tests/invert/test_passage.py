@@ -81,3 +81,23 @@ def test_direct_fixation_patch_is_the_clamped_slab(track):
         ref = patch_force_density(clamp, V60, w, w0, harm, 'slab')
         df = patch_force_density(track, V60, w, w0, harm, 'direct')
         assert np.abs(df - ref).max() < 6e-8 * np.abs(df).max()
+
+
+@pytest.mark.parametrize('kind', ['discrete', 'continuous'])
+def test_smooth_passage_by_inverse_transform_is_the_history(track, kind):
+    """The passage's force history by the inverse Fourier sum of the exact transform against
+    the Filon history, sample by sample (measured 1.4e-8 discrete, 1.4e-10 continuous, of the
+    peak at 80 km/h); direct fixation's slab length carries more than the wheel load (the
+    rail's uplift beyond it: 1 + exp(-3) cos 3 ... = 1.049 W statically)."""
+    from fst_ros.invert.passage import smooth_passage
+    veh = VehicleParams.reference()
+    v = 80 / 3.6
+    x = np.arange(-18.0, 24.0, 0.25)
+    p = smooth_passage(track, veh, v, x, kind=kind)
+    h = slab_force_history(track_variant(track, kind), veh, v, x, slabs=[0])
+    tol = 4.5e-8 if kind == 'discrete' else 5e-10
+    assert np.abs(p - h.smooth[0]).max() < tol * h.smooth.max()
+    direct = smooth_passage(track, veh, v, x, kind='direct')
+    assert 1.03 < direct.max() / veh.weight < 1.07
+    with pytest.raises(ValueError, match='more than v / df'):
+        smooth_passage(track, veh, v, np.array([0.0, 500.0]), kind=kind)
