@@ -245,35 +245,35 @@ class InsertionLoss:
 
 
 def insertion_loss(track, train, speed, spectrum, *, tracks=TRACKS, f_lo=DEFAULT_F_LO,
-                   f_hi=None, passage=True, progress=None, **kwargs):
+                   f_hi=None, passage=True, lambda_min=rr.DEFAULT_LAMBDA_MIN,
+                   lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None, n_mu=DEFAULT_N_MU,
+                   band=rr.DEFAULT_BAND, method='periodic-fourier', settings=None,
+                   progress=None):
     """Invert-force spectra of ``tracks`` at one speed and their insertion loss.
 
-    ``kwargs`` go to :func:`invert_psd` (lambda_min, lambda_max, f_max, n_mu, band, method,
-    settings). ``f_hi`` (Hz) defaults to the highest roughness frequency. With ``passage``
-    also one slab's passage spectra (:func:`fst_ros.invert.passage.passage_spectrum`, the
-    same contact-force lines). Returns an :class:`InsertionLoss`; 'direct' is always
-    computed (the reference).
+    The roughness and numerical parameters are those of :func:`invert_psd`; ``f_lo``,
+    ``f_hi`` (Hz) the range of band centres (default up to the highest roughness frequency).
+    With ``passage`` also one slab's passage spectra
+    (:func:`fst_ros.invert.passage.passage_spectrum`) from the same contact-force lines.
+    ``progress(name)`` is called after each track. Returns an :class:`InsertionLoss`;
+    'direct' is always computed (the reference).
     """
-    from fst_ros.invert.passage import passage_spectrum
+    from fst_ros.invert.passage import passage_spectrum     # (it imports this module)
     names = list(dict.fromkeys(list(tracks) + ['direct']))
     model = VehicleModel.from_params(train)
+    common = dict(lambda_min=lambda_min, lambda_max=lambda_max, f_max=f_max, n_mu=n_mu,
+                  band=band, settings=settings)
     spectra, passages = {}, {}
     for name in names:
         tr = track_variant(track, name)
-        method = kwargs.get('method', 'periodic-fourier')
         closed = name == 'direct' or (name == 'continuous' and method == 'closed-form')
-        band = kwargs.get('band', rr.DEFAULT_BAND)
-        k = _lines(kwargs.get('lambda_min', rr.DEFAULT_LAMBDA_MIN),
-                   kwargs.get('lambda_max', rr.DEFAULT_LAMBDA_MAX), kwargs.get('f_max'),
-                   float(speed), tr.L, kwargs.get('n_mu', DEFAULT_N_MU))[1]
-        A = contact_lines(tr, model, float(speed), k, name, closed, band,
-                          kwargs.get('settings'))
-        spectra[name] = invert_psd(track, model, speed, spectrum, kind=name, lines=A,
-                                   **kwargs)
+        k = _lines(lambda_min, lambda_max, f_max, float(speed), tr.L, n_mu)[1]
+        A = contact_lines(tr, model, float(speed), k, name, closed, band, settings)
+        spectra[name] = invert_psd(track, model, speed, spectrum, kind=name, method=method,
+                                   lines=A, **common)
         if passage:
-            passages[name] = passage_spectrum(
-                track, model, speed, spectrum, kind=name, lines=A,
-                **{key: val for key, val in kwargs.items() if key != 'method'})
+            passages[name] = passage_spectrum(track, model, speed, spectrum, kind=name,
+                                              lines=A, **common)
         if progress is not None:
             progress(name)
     top = f_hi or min(s.f_top for s in spectra.values())

@@ -86,7 +86,7 @@ def test_continuous_slab_spectrum_is_the_closed_form(track, train):
     assert np.abs(pf.contact_psd - cf.contact_psd).max() < 3 * tol * cf.contact_psd.max()
     (_, lp), (_, lc) = pf.third_octaves(), cf.third_octaves()
     ok = np.isfinite(lc)
-    assert ok.sum() >= 10 and np.abs(lp - lc)[ok].max() < 3e-9
+    assert ok.sum() >= 10 and np.abs(lp[ok] - lc[ok]).max() < 3e-9
     assert pf.line_power.size == 0          # no joints: no slab-passing lines
 
 
@@ -109,7 +109,8 @@ def test_insertion_loss_physics(track):
     d, cn = il.insertion_loss('discrete'), il.insertion_loss('continuous')
     assert np.abs(d - cn)[c >= 50.0].max() < 1.0
     # ... and the joints' lines raise the discrete slab's level in the low bands
-    lines_only = il.levels['discrete'] - il.roughness_levels['discrete']
+    with np.errstate(invalid='ignore'):             # -inf - -inf in the empty bands
+        lines_only = il.levels['discrete'] - il.roughness_levels['discrete']
     assert np.nanmax(lines_only[c < 12.0]) > 3.0
     assert np.abs(lines_only[c >= 50.0]).max() < 1e-6
 
