@@ -122,6 +122,56 @@ def twist_stamped(stamp_ns, frame_id, linear, angular=(0.0, 0.0, 0.0)):
             + struct.pack('<6d', *linear, *angular))
 
 
+def joint_state(stamp_ns, frame_id, names, position=(), velocity=(), effort=()):
+    """Serialized sensor_msgs/JointState (bytes): the names and the three float64 arrays
+    (each empty or as long as ``names``), zero padding (deterministic)."""
+    w = _Writer()
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    w.buf += struct.pack('<iI', sec, nsec)
+    w.string(frame_id)
+    w.u32(len(names))
+    for name in names:
+        w.string(name)
+    for values in (position, velocity, effort):
+        w.u32(len(values))
+        if len(values):
+            w.align(8)
+            w.buf += struct.pack(f'<{len(values)}d', *values)
+    return bytes(w.buf)
+
+
+def read_joint_state(buf):
+    """(stamp ns, frame_id, names, position, velocity, effort) of a serialized
+    sensor_msgs/JointState (the arrays as tuples of floats)."""
+    e = _endian(buf)
+    stamp, frame, off = _read_header(buf, e)
+    try:
+        off = _align(off, 4)
+        (n,) = struct.unpack_from(e + 'I', buf, off)
+        off += 4
+        names = []
+        for _ in range(n):
+            off = _align(off, 4)
+            (k,) = struct.unpack_from(e + 'I', buf, off)
+            if k == 0 or off + 4 + k > len(buf):
+                raise CdrError('bad string length')
+            names.append(bytes(buf[off + 4:off + 3 + k]).decode('utf-8'))
+            off += 4 + k
+        arrays = []
+        for _ in range(3):
+            off = _align(off, 4)
+            (k,) = struct.unpack_from(e + 'I', buf, off)
+            off += 4
+            if k:
+                values, off = _doubles(buf, e, off, k)
+            else:
+                values = ()
+            arrays.append(tuple(values))
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise CdrError(f'truncated message: {exc}') from None
+    return (stamp, frame, names, *arrays)
+
+
 _NO_COVARIANCE = (0.0,) * 36
 
 

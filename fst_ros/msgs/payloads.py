@@ -36,6 +36,24 @@ def wheelset_payloads(out, frame_id):
     return pairs
 
 
+def invert_payloads(out, frame_id):
+    """Serialized (JointState, WrenchStamped) of the loaded slabs of a prediction
+    (``out.invert``), or None when no slab is loaded.
+
+    JointState: name[i] = '<section>/<j>', position[i] = chainage of slab i's lower joint (m;
+    the slab spans [position, position + L)), velocity empty, effort[i] = the z component of
+    the slab's force on the invert in the track frame (N, z up: negative, the slab pushes the
+    invert down). WrenchStamped: force.z = their sum (N, z up). Both stamped with the input
+    sample's stamp.
+    """
+    inv = out.invert
+    if inv is None:
+        return None
+    return (cdr.joint_state(out.stamp, frame_id, inv.names, inv.joints.tolist(), (),
+                            (-inv.forces).tolist()),
+            cdr.wrench_stamped(out.stamp, frame_id, (0.0, 0.0, -float(inv.total))))
+
+
 def diagnostics_payload(statuses, now_ns, hardware_id):
     """Serialized DiagnosticArray (bytes) of engine statuses, deterministic (zero padding)."""
     return cdr.diagnostic_array(now_ns, '', [(level, name, message, hardware_id, values)

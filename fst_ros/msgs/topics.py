@@ -20,6 +20,7 @@ ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
 FORCE_TYPE = 'geometry_msgs/msg/WrenchStamped'
 DISPLACEMENT_TYPE = 'geometry_msgs/msg/PointStamped'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+SLAB_FORCES_TYPE = 'sensor_msgs/msg/JointState'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 
 #: frame_id of the inputs and outputs by default (REP 103: x along increasing chainage, z
@@ -119,6 +120,15 @@ INPUT_MODES = ('separate', 'odometry')
 WHEELSET_TOPICS = {
     'force': Topic('wheelset_<j>/contact_force', FORCE_TYPE, 'out'),
     'displacement': Topic('wheelset_<j>/rail_displacement', DISPLACEMENT_TYPE, 'out'),
+}
+
+
+#: the force on the tunnel invert (``invert.enabled``, msg_docs/invert.md): the loaded slabs
+#: (name = '<section>/<j>', position = chainage of the slab's lower joint, effort = the
+#: force's z component, N, z up) and their total (WrenchStamped, force.z, N, z up)
+INVERT_TOPICS = {
+    'invert/slab_forces': Topic('invert/slab_forces', SLAB_FORCES_TYPE, 'out'),
+    'invert/total_force': Topic('invert/total_force', FORCE_TYPE, 'out'),
 }
 
 
