@@ -30,3 +30,7 @@ fst_predictor:
       table_file: ""             # roughness table .npz; empty = cache (built when missing)
       lambda_min_m: 0.1          # [m] shortest wavelength of the roughness table (when built)
       lambda_max_m: 6.0          # [m] longest roughness wavelength kept
+    invert:                      # the force of the loaded slabs on the tunnel invert
+      enabled: true              # publish invert/slab_forces and invert/total_force
+      table_file: ""             # invert table .npz; empty = cache (filled as needed)
+      complete_at_startup: false # build every speed at start-up; false = when first needed

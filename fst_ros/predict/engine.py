@@ -35,6 +35,7 @@ import numpy as np
 from fst_ros.msgs import cdr
 from fst_ros.msgs.topics import TRACK_FRAME
 from fst_ros.predict.monitor import ACCEPT, BAD, OLD, REANCHOR, InputMonitor
+from fst_ros.predict.results import Output, Wheelsets
 from fst_ros.predict.roughness import parts_text
 from fst_ros.track.layout import TrackLayout
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
@@ -43,41 +44,6 @@ from fst_ros.vehicle.train_table import TrainTable
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 NS = 1_000_000_000
-
-
-@dataclass
-class Wheelsets:
-    """Every wheelset of one train prediction, numbered as the vehicle (index j = wheelset j+1)."""
-
-    names: tuple                 #: 'wheelset_1', ...
-    chainages: np.ndarray        #: chainage of each wheelset, m
-    forces: np.ndarray           #: contact force, N, compressive + (static load off slab)
-    rail_displacements: np.ndarray   #: m, downward + (NaN off slab)
-    min_forces: np.ndarray       #: minimum force over the slab period, N (NaN off slab)
-    static_loads: np.ndarray     #: N
-    sections: tuple              #: section name of each wheelset, '' outside floating slab
-    reference_section: str = ''  #: the section whose joint set the slab phase ('' = none)
-    #: the roughness part included in ``forces`` (N), zeros where none
-    roughness_forces: np.ndarray | None = None
-
-
-@dataclass
-class Output:
-    """One prediction, in the units and sign conventions of the core (N, m, downward +)."""
-
-    stamp: int                   #: header stamp of the position sample (ns)
-    chainage: float              #: m
-    speed: float                 #: signed speed used, m/s
-    force: float                 #: contact force, N, compressive positive
-    rail_displacement: float     #: m, downward positive (NaN outside floating slab)
-    phase: float                 #: slab phase, m (NaN outside floating slab)
-    flags: int                   #: online solver Flags
-    section: str                 #: floating-slab section name, '' outside
-    quasi_steady_error: float = 0.0   #: estimated error of the steady-state assumption, x W
-    #: a train: every wheelset (the fields above are wheelset 1's); None for the half vehicle
-    wheelsets: Wheelsets | None = None
-    roughness_force: float = 0.0      #: the roughness part included in ``force``, N
-    roughness_section: str = ''       #: section(s) of the roughness part, '' = none included
 
 
 @dataclass
@@ -112,7 +78,7 @@ def engine_config(params):
 class PredictorEngine:
     """Turns speed and position samples into predictions; keeps the diagnostics."""
 
-    def __init__(self, table, config=None, table_path='', roughness=None):
+    def __init__(self, table, config=None, table_path='', roughness=None, invert=None):
         self.table = table
         self.table_path = str(table_path)
         self.config = config or EngineConfig()
@@ -148,6 +114,7 @@ class PredictorEngine:
         self.last_clock_jump_s = 0.0
         #: rail roughness (fst_ros.predict.roughness.Roughness), None = not configured
         self.roughness = roughness
+        self.invert = invert        #: the invert (fst_ros.predict.invert.Invert) or None
 
     # -- inputs ---------------------------------------------------------------------------
     def _frame_ok(self, monitor, stamp, frame, recv):
@@ -315,7 +282,7 @@ class PredictorEngine:
                 flags, qs = self._roughness_flags(flags, qs, part, force <= 0.0)
             self._count_flags(flags)
             out = Output(stamp, chainage, speed, force, rail, pred.phase, int(flags),
-                         section.name, qs)
+                         section.name, qs, invert=self._invert_part(chainage, speed, pred))
             if part is not None:
                 out.roughness_force, out.roughness_section = float(part.force[0]), part.section
         self._count('outputs')
@@ -348,7 +315,7 @@ class PredictorEngine:
         on = np.array([sec is not None for sec in secs])
         ref = self.reference_section(secs, speed)
         W, nan = self.static_loads, np.full(xs.size, math.nan)
-        r_forces, r_name = None, ''
+        r_forces, r_name, inv = None, '', None
         if ref is None:
             forces, rails, mins, phase, flags, qs = W.copy(), nan, nan, math.nan, 0, 0.0
         else:
@@ -361,6 +328,7 @@ class PredictorEngine:
             flags = (int(pred.flags) & ~int(Flags.LOSS_OF_CONTACT)) | \
                 (int(Flags.LOSS_OF_CONTACT) if loss.any() else 0)
             phase, qs = pred.phase, pred.quasi_steady_error
+            inv = self._invert_part(float(xs[0]), speed, pred)
             part = self._roughness_part(float(xs[0]), speed)
             if part is not None:          # on floating slab only (the precompute's track)
                 r_forces, r_name = np.where(on, part.force, 0.0), part.section
@@ -384,7 +352,7 @@ class PredictorEngine:
                        ref.name if ref is not None else '', r_forces)
         out = Output(stamp, float(xs[0]), speed, float(forces[0]), float(rails[0]), phase,
                      int(flags), names[0], qs, ws,
-                     float(r_forces[0]) if r_forces is not None else 0.0, r_name)
+                     float(r_forces[0]) if r_forces is not None else 0.0, r_name, inv)
         self._count('outputs')
         self.last_output = out
         return out
@@ -394,6 +362,12 @@ class PredictorEngine:
         if self.roughness is None:
             return None
         return self.roughness.evaluate(x1, speed, self.solver.state.accel)
+
+    def _invert_part(self, x1, speed, pred):
+        """The loaded slabs at the solver's speed (fst_ros.predict.invert) or None."""
+        if self.invert is not None and self.invert.state == 'on' and math.isfinite(pred.speed):
+            return self.invert.evaluate(self.config.layout, x1, speed, pred.speed)
+        return None
 
     def _roughness_flags(self, flags, qs, part, loss):
         """Flags and quasi-steady error (x W) with the roughness part's (N) added."""
@@ -420,6 +394,8 @@ class PredictorEngine:
         statuses += [self._table_status(), self._performance_status()]
         if self.roughness is not None:
             statuses.append(self.roughness.status(self.weight, self.last_output))
+        if self.invert is not None:
+            statuses.append(self.invert.status())
         self.speed_in.new_window(now)
         self.position_in.new_window(now)
         self.window = dict.fromkeys(self.totals, 0)

@@ -70,6 +70,12 @@ _SPEC = [
     ('roughness.lambda_min_m', 'm', 'shortest roughness wavelength of the roughness table '
      '(when it is built)', 0.01, 10.0),
     ('roughness.lambda_max_m', 'm', 'longest roughness wavelength kept', 0.1, 1000.0),
+    ('invert.enabled', '', 'publish the force of the loaded slabs on the tunnel invert '
+     '(invert/slab_forces, invert/total_force); false = no invert topics'),
+    ('invert.table_file', '', 'invert table (.npz) built for the harmonic table; empty = the '
+     'cache, filled there as needed'),
+    ('invert.complete_at_startup', '', 'build every speed of the invert table at start-up (in '
+     'parallel); false = each speed when a prediction first needs it'),
 ]
 
 

@@ -7,9 +7,10 @@ fast as the machine allows, with a progress bar. The output bag (rosbag2 MCAP) h
 input topics as recorded (with their recorded offered QoS and type hash),
 ``/contact_force`` and ``/rail_displacement`` (the bytes the node would publish, logged at
 the input's receive time; with a ``train_file`` also ``/wheelset_<j>/contact_force`` and
-``/wheelset_<j>/rail_displacement`` of every wheelset) and ``/diagnostics`` every
-``diagnostics_period_s`` of bag time; the outputs carry the QoS the node publishes with and
-the installed type's hash. A summary (JSON + text; per wheelset too for a train) and a PNG
+``/wheelset_<j>/rail_displacement`` of every wheelset; with ``invert.enabled``
+``/invert/slab_forces`` and ``/invert/total_force`` whenever a slab is loaded) and
+``/diagnostics`` every ``diagnostics_period_s`` of bag time; the outputs carry the QoS the
+node publishes with and the installed type's hash. A summary (JSON + text; per wheelset too for a train) and a PNG
 plot against chainage are written next to it.
 
 Real time (``--rate R``): publishes ``/clock`` and the recorded topics over DDS like ``ros2 bag
@@ -29,6 +30,8 @@ from fst_ros.msgs import topics as msg_topics
 from fst_ros.bag import BagError, BagReader, bag_writer, type_description_hash
 from fst_ros.bag.common import RIHS01_RE
 from fst_ros.predict.engine import PredictorEngine, engine_config
+from fst_ros.predict.invert import PARTS as INVERT_PARTS
+from fst_ros.predict.invert import check_invert, load_invert
 from fst_ros.predict.parameters import NODE_NAME, check_output_directory, load_table, physical
 from fst_ros.predict.roughness import check_profiles, load_roughness
 
@@ -41,6 +44,8 @@ OUTPUTS = {t.absolute: t.type for t in msg_topics.output_topics().values()}
 FORCE_TOPIC = msg_topics.TOPICS['force'].absolute
 DISPLACEMENT_TOPIC = msg_topics.TOPICS['displacement'].absolute
 DIAGNOSTICS_TOPIC = msg_topics.TOPICS['diagnostics'].absolute
+SLAB_FORCES_TOPIC = msg_topics.INVERT_TOPICS['invert/slab_forces'].absolute
+TOTAL_FORCE_TOPIC = msg_topics.INVERT_TOPICS['invert/total_force'].absolute
 
 
 @dataclass
@@ -74,6 +79,9 @@ class ReplayResult:
     #: and its section name(s) ('' none)
     roughness_force: list = field(default_factory=list)
     roughness_section: list = field(default_factory=list)
+    #: the force on the invert: per output with loaded slabs, (chainage of wheelset 1 m,
+    #: total N, largest slab force N, number of loaded slabs); down on the invert +
+    invert: list = field(default_factory=list)
 
     def arrays(self):
         """The prediction lists as numpy arrays (dict)."""
@@ -93,6 +101,7 @@ def replay(bag, out, params, *, progress=None, log=print):
     track, vehicle = physical(params)
     config = engine_config(params)           # a bad layout fails before the table is built
     check_profiles(params, config.layout)
+    check_invert(params)
     reader = BagReader(bag)
     mode = params['input_mode']
     wanted = INPUT_TOPICS[mode]
@@ -107,7 +116,9 @@ def replay(bag, out, params, *, progress=None, log=print):
     check_output_directory(out, 'output bag')
     table, table_path = load_table(params, track, vehicle, log=log, warn=log)
     roughness = load_roughness(params, config.layout, table, log=log)
-    engine = PredictorEngine(table, config, table_path=table_path, roughness=roughness)
+    invert = load_invert(params, table, log=log)
+    engine = PredictorEngine(table, config, table_path=table_path, roughness=roughness,
+                             invert=invert)
     result = ReplayResult(weight=engine.weight, warnings=list(reader.warnings))
     outputs = dict(OUTPUTS)
     if engine.train:
@@ -118,6 +129,8 @@ def replay(bag, out, params, *, progress=None, log=print):
         wheelset_topics = [(per[f'wheelset_{j}/force'].absolute,
                             per[f'wheelset_{j}/displacement'].absolute)
                            for j in range(1, table.n_wheelsets + 1)]
+    if invert.state == 'on':
+        outputs.update({t.absolute: t.type for t in msg_topics.INVERT_TOPICS.values()})
     frame = params['track_frame']
     period = int(params['diagnostics_period_s'] * 1e9)
     total = sum(topics[t].message_count for t in wanted)
@@ -158,6 +171,10 @@ def replay(bag, out, params, *, progress=None, log=print):
                                               m.wheelset_payloads(out_pred, frame)):
                     writer.write(t_f, f, recv)
                     writer.write(t_d, d, recv)
+                slabs = m.invert_payloads(out_pred, frame)
+                if slabs is not None:
+                    writer.write(SLAB_FORCES_TOPIC, slabs[0], recv)
+                    writer.write(TOTAL_FORCE_TOPIC, slabs[1], recv)
                 _collect(result, out_pred)
             result.inputs[msg.topic] = result.inputs.get(msg.topic, 0) + 1
             done += 1
@@ -190,6 +207,10 @@ def _collect(result, out):
     result.section.append(out.section)
     result.flags.append(out.flags)
     result.roughness_section.append(out.roughness_section)
+    if out.invert is not None:
+        inv = out.invert
+        result.invert.append((out.chainage, inv.total, float(inv.forces.max()),
+                              len(inv.names)))
     ws = out.wheelsets
     if ws is not None:
         result.roughness_force.append(ws.roughness_forces if ws.roughness_forces is not None
@@ -239,6 +260,12 @@ def summarize(result):
                inputs=result.monitors, bag_warnings=result.warnings)
     if result.wheelset_names:
         out['wheelsets'] = _wheelset_summary(result)
+    if result.invert:
+        x, total, slab, n = np.asarray(result.invert).T
+        out['invert'] = dict(outputs=int(x.size), total_force_max_N=float(total.max()),
+                             total_force_min_N=float(total.min()),
+                             slab_force_max_N=float(slab.max()),
+                             loaded_slabs_max=int(n.max()), parts=INVERT_PARTS)
     return out
 
 
@@ -305,6 +332,13 @@ def summary_text(summary):
                      f'({w["roughness_included"]})')
         lines.append(f'  {name} (static {w["static_load_N"] / 1e3:.2f} kN, '
                      f'{w["outputs_on_slab"]} outputs on slab): {text}')
+    inv = summary.get('invert')
+    if inv:
+        lines.append(f'invert: {inv["outputs"]} outputs, total force on the loaded slabs '
+                     f'{inv["total_force_min_N"] / 1e3:.2f} .. '
+                     f'{inv["total_force_max_N"] / 1e3:.2f} kN, largest slab force '
+                     f'{inv["slab_force_max_N"] / 1e3:.2f} kN, up to '
+                     f'{inv["loaded_slabs_max"]} loaded slabs ({inv["parts"]})')
     d = summary['diagnostics']
     issues = {k: v for k, v in d.items() if v and k != 'outputs'}
     lines.append(f'diagnostics: {issues or "none"}; inputs {summary["inputs"]}')

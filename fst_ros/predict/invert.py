@@ -1,0 +1,213 @@
+"""The force on the tunnel invert in the predictor: the loaded slabs of an update, the invert
+table's set-up, and its /diagnostics status.
+
+With ``invert.enabled`` every prediction on floating slab also gives the force each loaded
+slab puts on the invert (:class:`InvertLoad`), from the passage curves of
+:mod:`fst_ros.invert.online` at the speed of the online solver's current solution: slab j of
+a layout section (chainage ``[joint_m + j L, joint_m + (j + 1) L)``, belonging to the
+section that holds its midpoint) is *loaded* when the position of wheelset 1 from its left
+joint lies in the table's support at that speed (``|F| >= REACH_TOL`` of the largest static
+wheelset load; about 20 m ahead of wheelset 1 to tens of metres behind the last wheelset).
+The total is the sum over the loaded slabs (the force on the floating-slab part of the
+invert under the train); on one section it equals the exact total-invert force to the
+table's closure error, which /diagnostics reports. Only the smooth rail is included (static
+loads and the slab-joint excitation): the roughness part of a rough section is not.
+
+Travel towards decreasing chainage is the mirrored problem (as the online solver): the
+vehicle moving in +x with its wheelsets in reverse order, the leading wheelset n at
+``x_1 + a_n``, slab j's position ``joint + (j + 1) L - (x_1 + a_n)`` from its (mirrored)
+left joint. Units: N (down on the invert positive), m, m/s.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fst_ros.invert.online import (REACH_TOL, InvertTable, cached_invert_table_path,
+                                   get_or_build_invert_table, save_merged)
+from fst_ros.paramset import ParameterError
+from fst_ros.vehicle.grid import TableError
+
+OK, WARN = 0, 1
+STATUS_NAME = 'fst_ros predictor: invert'
+PARTS = 'static + parametric (slab joints); roughness not included'
+
+
+@dataclass
+class InvertLoad:
+    """The loaded slabs of one prediction, in increasing chainage."""
+
+    names: tuple                 #: '<section>/<j>' of each slab
+    joints: np.ndarray           #: chainage of each slab's lower joint, m (slab: [x, x + L))
+    forces: np.ndarray           #: force on the invert, N, downward +
+    total: float                 #: their sum, N, downward +
+    sections: str                #: the section(s) holding them, ' + ' joined
+
+
+@dataclass
+class Invert:
+    """What the predictor knows about the invert (state 'on' or 'disabled')."""
+
+    state: str
+    table: InvertTable | None = None
+    source: object = None                  #: the harmonic / train table (lazy speeds)
+    path: str = ''
+    cached: bool = False                   #: the table lives in the cache (saved on growth)
+    lead: float | None = 0.0               #: offset of the leading wheelset in -x travel, m
+    totals: dict = field(default_factory=lambda: dict(outputs=0, no_slab=0, computed=0))
+    window: dict = field(default_factory=lambda: dict(outputs=0, no_slab=0, computed=0,
+                                                      wait_s=0.0))
+    last: InvertLoad | None = None
+    _exact: tuple | None = None            #: (speed, phase) of the last one-section output
+
+    def fresh(self):
+        """A copy sharing the table with zeroed counters (a second engine)."""
+        return Invert(self.state, self.table, self.source, self.path, self.cached, self.lead)
+
+    def evaluate(self, layout, x1, speed, v):
+        """:class:`InvertLoad` for wheelset 1 at chainage x1 (m), signed input speed (m/s) and
+        the solver's speed v (m/s, >= 0); None when no slab is loaded (or in -x travel of a
+        vehicle that is not mirror symmetric)."""
+        table, L = self.table, self.table.track.L
+        if not table.ready(v):                  # lazily: the speeds this one needs
+            t0 = time.perf_counter()
+            n = table.ensure(v, self.source)
+            self.window['wait_s'] += time.perf_counter() - t0
+            self.window['computed'] += n
+            self.totals['computed'] += n
+            if self.cached:
+                save_merged(table, self.path)
+        lo, hi = table.support(v)
+        if speed >= 0.0:
+            x_ref, c_lo, c_hi = x1, x1 - hi, x1 - lo
+        elif self.lead is None:
+            return None
+        else:
+            x_ref = x1 + self.lead
+            c_lo, c_hi = x_ref - L + lo, x_ref - L + hi
+        names, joints, forces, secs, inside = [], [], [], [], True
+        one = None
+        for sec in _sections(layout, c_lo, c_hi + L):
+            J = sec.joint_m
+            j0 = math.ceil((max(c_lo, sec.start_m - 0.5 * L) - J) / L - 1e-9)
+            j1 = min(math.floor((c_hi - J) / L + 1e-9),
+                     math.ceil((sec.end_m - 0.5 * L - J) / L - 1e-9) - 1)
+            inside &= sec.start_m - 0.5 * L <= c_lo and c_hi < sec.end_m - 0.5 * L
+            if j1 < j0:
+                continue
+            j = np.arange(j0, j1 + 1)
+            if speed >= 0.0:       # s = x1 - J - j L: increasing s is decreasing j
+                f = table.slab_series(v, x_ref - J - j1 * L, j.size)[::-1]
+            else:                  # s = J + (j + 1) L - x_lead
+                f = table.slab_series(v, J + (j0 + 1) * L - x_ref, j.size)
+            names += [f'{sec.name}/{k}' for k in j.tolist()]
+            joints.append(J + j * L)
+            forces.append(f)
+            secs.append(sec.name)
+            one = sec
+        if not names:
+            self._count('no_slab')
+            self.last = None
+            return None
+        forces = np.concatenate(forces)
+        load = InvertLoad(tuple(names), np.concatenate(joints), forces, float(forces.sum()),
+                          ' + '.join(secs))
+        self._exact = None
+        if inside and len(secs) == 1:           # every loaded slab exists: the exact check
+            J = one.joint_m
+            self._exact = (v, (x_ref - J) % L if speed >= 0.0 else (J - x_ref) % L)
+        self._count('outputs')
+        self.last = load
+        return load
+
+    def _count(self, key):
+        self.totals[key] += 1
+        self.window[key] += 1
+
+    def status(self):
+        """(name, level, message, values) for /diagnostics."""
+        w = self.window
+        if self.state == 'disabled':
+            return (STATUS_NAME, OK, 'disabled (invert.enabled false): no invert topics',
+                    [('state', 'disabled')])
+        t = self.table
+        level, notes = OK, [f'force on the invert of the loaded slabs: {PARTS}']
+        if w['computed']:
+            level = WARN
+            notes.append(f'{w["computed"]} invert table speed(s) computed on demand: those '
+                         f'updates waited {w["wait_s"]:.2f} s (invert.complete_at_startup '
+                         f'builds them at start-up)')
+        last = self.last
+        values = [('state', self.state), ('parts', PARTS), ('table', self.path),
+                  ('table_describe', t.describe()),
+                  ('speeds_computed', f'{int(t.computed.sum())}/{t.computed.size}'),
+                  ('loaded_slabs', str(len(last.names)) if last else '0'),
+                  ('sections', last.sections if last else 'none'),
+                  ('total_force_N', f'{last.total:.1f}' if last else 'n/a'),
+                  ('max_slab_force_N', f'{last.forces.max():.1f}' if last else 'n/a')]
+        closure = 'n/a'
+        if last is not None and self._exact is not None:
+            exact = t.total_force(*self._exact)
+            closure = f'{abs(last.total - exact):.2f}'
+            values.append(('exact_total_force_N', f'{exact:.1f}'))
+        values += [('closure_N', closure), ('reach_tolerance_W', f'{REACH_TOL:g}')]
+        values += [(f'{k}_total', str(v)) for k, v in self.totals.items()]
+        for k in w:
+            w[k] = 0
+        w['wait_s'] = 0.0
+        return (STATUS_NAME, level, '; '.join(notes), values)
+
+
+def _sections(layout, lo, hi):
+    """The layout sections overlapping [lo, hi] (m); floating slab everywhere: one."""
+    if layout.sections is None:
+        return [layout.locate(0.5 * (lo + hi))]
+    return [s for s in layout.sections if s.start_m <= hi and s.end_m >= lo]
+
+
+def check_invert(params):
+    """Read ``invert.table_file`` (when enabled) before any table is built, so that a
+    missing or corrupt one fails at once (ParameterError, one line); its source is verified
+    later (:func:`load_invert`)."""
+    path = params['invert.table_file']
+    if params['invert.enabled'] and path:
+        try:
+            InvertTable.load(path)
+        except TableError as exc:
+            raise ParameterError(f'invert.table_file {path}: '
+                                 f'{str(exc).removeprefix(f"{path}: ")}') from None
+
+
+def load_invert(params, table, *, log=print, progress=None):
+    """:class:`Invert` for the node parameters and the harmonic / train ``table``;
+    ParameterError (one line) for an unusable ``invert.table_file``.
+
+    ``invert.complete_at_startup`` builds every missing speed now (in parallel, with
+    ``progress(done, total)``); otherwise the speeds are computed when a prediction first
+    needs them (:meth:`Invert.evaluate`) and saved in the cache.
+    """
+    if not params['invert.enabled']:
+        return Invert('disabled')
+    path = params['invert.table_file'] or None
+    try:
+        inv, where = get_or_build_invert_table(
+            table, path=path, complete=params['invert.complete_at_startup'],
+            workers=params.get('table_workers') or None, progress=progress, log=log)
+    except TableError as exc:
+        msg = str(exc).removeprefix(f'{path}: ')
+        raise ParameterError(f'invert.table_file {path}: {msg}; build it with '
+                             f'fst_ros.invert.online.get_or_build_invert_table for this '
+                             f'harmonic table, or leave it empty to use the cache') from None
+    model = getattr(table, 'model', None)
+    lead = 0.0
+    if model is not None:
+        try:
+            lead = float(model.offsets[model.reversed_order()[0]])
+        except ValueError:
+            lead = None
+    cached = path is None and str(where) == str(cached_invert_table_path(table))
+    log(f'invert: {inv.describe()} ({"cache" if cached else "file"} {where})')
+    return Invert('on', inv, table, str(where), cached, lead)
