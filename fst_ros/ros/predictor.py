@@ -17,6 +17,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType, JumpThreshold
@@ -32,6 +33,7 @@ from fst_ros.msgs import topics
 from fst_ros.msgs.topics import TOPICS, as_offered
 from fst_ros.bag import BagError
 from fst_ros.predict.engine import PredictorEngine, engine_config
+from fst_ros.predict.invert import check_invert, load_invert
 from fst_ros.predict.roughness import check_profiles, load_roughness
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
 from fst_ros.predict.parameters import (NODE_NAME, load_table, node_parameters, physical,
@@ -65,11 +67,14 @@ class PredictorNode(Node):
         self.p, track, vehicle = self._declare_parameters()
         config = engine_config(self.p)        # a bad layout fails before the table is built
         check_profiles(self.p, config.layout)
+        check_invert(self.p)
         self.table, self.table_path = self._load_table(track, vehicle)
         self.roughness = load_roughness(self.p, config.layout, self.table,
                                         log=self.get_logger().info)
+        self.invert = load_invert(self.p, self.table, log=self.get_logger().info,
+                                  progress=self._progress('the invert table'))
         self.engine = PredictorEngine(self.table, config, table_path=self.table_path,
-                                      roughness=self.roughness)
+                                      roughness=self.roughness, invert=self.invert)
         self.frame = self.p['track_frame']
         self.pub_force = self.create_publisher(WrenchStamped, TOPICS['force'].name, OUTPUT_QOS)
         self.pub_disp = self.create_publisher(PointStamped, TOPICS['displacement'].name,
@@ -86,6 +91,13 @@ class PredictorNode(Node):
                     self.create_publisher(cls, per[f'wheelset_{j}/{role}'].name, OUTPUT_QOS)
                     for cls, role in ((WrenchStamped, 'force'),
                                       (PointStamped, 'displacement'))))
+        self.pub_invert = None            # (slab forces, total) publishers with invert on
+        if self.invert.state == 'on':
+            self.topics.update(topics.INVERT_TOPICS)
+            self.pub_invert = tuple(
+                self.create_publisher(cls, topics.INVERT_TOPICS[key].name, OUTPUT_QOS)
+                for cls, key in ((JointState, 'invert/slab_forces'),
+                                 (WrenchStamped, 'invert/total_force')))
         qos = input_qos(self.p['input_reliability'])
         self.bag = None
         if self.p['record_bag']:
@@ -111,6 +123,7 @@ class PredictorNode(Node):
             self.create_timer(5.0, self._check_clock, clock=steady)
         wheelsets = (f'; {self.table.n_wheelsets} wheelsets on wheelset_<j>/* topics'
                      if self.engine.train else '')
+        wheelsets += '; invert on invert/*' if self.pub_invert else ''
         self.get_logger().info(f'ready: {self.table.describe()} (table {self.table_path}); '
                                f'inputs {self.p["input_mode"]}, frame {self.frame!r}'
                                f'{wheelsets}')
@@ -137,17 +150,20 @@ class PredictorNode(Node):
             self.declare_parameter(name, value, _descriptor(doc, unit), ignore_override=True)
         return values, track, vehicle
 
-    def _load_table(self, track, vehicle):
-        log = self.get_logger()
-        state = {'t': 0.0}
+    def _progress(self, what):
+        """progress(done, total) logging 'building <what>: done/total speeds' every 2 s."""
+        log, state = self.get_logger(), {'t': 0.0}
 
         def progress(done, total):
             if time.monotonic() - state['t'] > 2.0 or done == total:
                 state['t'] = time.monotonic()
-                log.info(f'building the harmonic table: {done}/{total} speeds')
+                log.info(f'building {what}: {done}/{total} speeds')
+        return progress
 
+    def _load_table(self, track, vehicle):
+        log = self.get_logger()
         return load_table(self.p, track, vehicle, log=log.info, warn=log.warning,
-                          progress=progress)
+                          progress=self._progress('the harmonic table'))
 
     def _open_bag(self, input_qos_profile):
         """Open the recording; the outputs are added now, each input at its first message.
@@ -157,7 +173,8 @@ class PredictorNode(Node):
         publisher) and their type hash (``RIHS01_...``):
 
         * outputs (``contact_force``, ``rail_displacement``, ``/diagnostics``; with a train
-          also every ``wheelset_<j>/contact_force`` and ``wheelset_<j>/rail_displacement``):
+          also every ``wheelset_<j>/contact_force`` and ``wheelset_<j>/rail_displacement``;
+          with ``invert.enabled`` ``invert/slab_forces`` and ``invert/total_force``):
           this node's
           own publishers, added at open (the graph lists a local publisher at once; should it
           not, the graph's form of the QoS the node publishes with,
@@ -176,7 +193,7 @@ class PredictorNode(Node):
         self._bag_inputs = set()                  # input topics added to the bag so far
         self._input_qos_profile = input_qos_profile
         outputs = ['force', 'displacement', 'diagnostics']
-        outputs += [key for key in self.topics if key.startswith('wheelset_')]
+        outputs += [key for key in self.topics if key.startswith(('wheelset_', 'invert/'))]
         for key in outputs:
             topic = self.topics[key]
             profiles, type_hash = self._offered(topic, own=True)
@@ -271,6 +288,10 @@ class PredictorNode(Node):
         for (pub_f, pub_d), (f, d) in zip(self.pub_wheelsets, wheelsets):
             pub_f.publish(f)
             pub_d.publish(d)
+        slabs = m.invert_payloads(out, self.frame) if self.pub_invert else None
+        if slabs is not None:
+            self.pub_invert[0].publish(slabs[0])
+            self.pub_invert[1].publish(slabs[1])
         self.engine.record_latency(time.perf_counter() - t0)
         if self.bag is not None:
             now = self._now()
@@ -279,6 +300,9 @@ class PredictorNode(Node):
             for j, (f, d) in enumerate(wheelsets, start=1):
                 self._record(f'wheelset_{j}/force', f, now)
                 self._record(f'wheelset_{j}/displacement', d, now)
+            if slabs is not None:
+                self._record('invert/slab_forces', slabs[0], now)
+                self._record('invert/total_force', slabs[1], now)
 
     def _publish_diagnostics(self):
         now = self._now()
@@ -350,6 +374,8 @@ def _print_help():
     print('\ntopics: ' + ', '.join(f'{t.name} ({t.type}, {t.direction})' for t in TOPICS.values()))
     print('with train_file, for every wheelset j: ' + ', '.join(
         f'{t.name} ({t.type}, {t.direction})' for t in topics.WHEELSET_TOPICS.values()))
+    print('with invert.enabled: ' + ', '.join(
+        f'{t.name} ({t.type}, {t.direction})' for t in topics.INVERT_TOPICS.values()))
 
 
 if __name__ == '__main__':
