@@ -37,7 +37,7 @@ checks ``sum_j Phi(s_1 - j L)`` against the exact total (``errors[:, 3]``, in
 **Lazily or at once.** A table may be partial: :meth:`InvertTable.ensure` computes (in this
 process) the grid speeds an interpolation needs, the two bracketing speeds and their tangent
 stencils, at most six; :meth:`InvertTable.fill` computes any set in parallel. The predictor
-fills its table lazily by default (a run at constant speed needs six speeds, a second or
+fills its table lazily by default (a run at constant speed needs 6-7 speeds, a second or
 two, where a complete 0-120 km/h table costs about as much as the harmonic table again), or
 completely at start-up (``invert.complete_at_startup``) so that no update waits on a
 quadrature (:mod:`fst_ros.predict.invert`). Files and the cache as the other tables
@@ -356,10 +356,13 @@ class InvertTable:
     @classmethod
     def load(cls, path, *, source=None):
         """Read and check a table file; with ``source`` verify it was built from it."""
-        arrays, h = read_table_file(path, ('speeds', 'curves', 'total', 'computed', 'errors'))
+        arrays, h = read_table_file(path, ())
         if h.get('kind') != KIND or h.get('format_version') != FORMAT_VERSION:
             raise TableError(f'{path}: not an invert table of format {FORMAT_VERSION} (kind '
                              f'{h.get("kind")!r}, format {h.get("format_version")})')
+        missing = {'speeds', 'curves', 'total', 'computed', 'errors'} - set(arrays)
+        if missing:
+            raise TableError(f'{path}: missing arrays {sorted(missing)}')
         if sha256_of(arrays['curves']) != h.get('curves_sha256') or \
                 sha256_of(arrays['total']) != h.get('total_sha256'):
             raise TableError(f'{path}: data does not match its checksum (corrupt file)')
