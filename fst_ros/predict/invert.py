@@ -93,8 +93,9 @@ class Invert:
         for sec in _sections(layout, c_lo, c_hi + L):
             J = sec.joint_m
             j0 = math.ceil((max(c_lo, sec.start_m - 0.5 * L) - J) / L - 1e-9)
-            j1 = min(math.floor((c_hi - J) / L + 1e-9),
-                     math.ceil((sec.end_m - 0.5 * L - J) / L - 1e-9) - 1)
+            j1 = math.floor((c_hi - J) / L + 1e-9)
+            if math.isfinite(sec.end_m):         # slab j belongs where its midpoint is
+                j1 = min(j1, math.ceil((sec.end_m - 0.5 * L - J) / L - 1e-9) - 1)
             inside &= sec.start_m - 0.5 * L <= c_lo and c_hi < sec.end_m - 0.5 * L
             if j1 < j0:
                 continue

@@ -3,7 +3,7 @@ import re
 from pathlib import Path
 
 from fst_ros.predict.parameters import node_parameters, physical_parameters
-from fst_ros.msgs.topics import TOPICS, WHEELSET_TOPICS, wheelset_topics
+from fst_ros.msgs.topics import INVERT_TOPICS, TOPICS, WHEELSET_TOPICS, wheelset_topics
 from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import TrainParams, VehicleParams
 
@@ -20,6 +20,7 @@ def test_every_topic_has_a_page_with_its_type():
     documented = {(topic, typ, direction) for topic, typ, direction, _ in rows}
     declared = {(t.name, t.type, t.direction) for t in TOPICS.values()}
     declared |= {(t.name, t.type, t.direction) for t in WHEELSET_TOPICS.values()}
+    declared |= {(t.name, t.type, t.direction) for t in INVERT_TOPICS.values()}
     assert documented == declared
     for topic, typ, _, page in rows:
         text = (DOCS / page).read_text()
