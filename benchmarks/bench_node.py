@@ -13,6 +13,13 @@ sample (braking by 0.02 m/s per pair from 30 m/s, so every update re-solves the 
 all four wheelsets), and also measures the latency to the last topic the node publishes for
 an input, ``wheelset_4/rail_displacement``.
 
+The node runs with its default ``invert.enabled`` (the force on the invert published with
+every output on floating slab), its invert table built at start-up
+(``invert.complete_at_startup``: no update waits on a lazily computed speed; the first start
+builds it into the cache). ``--invert-ratio`` measures, in one run, only the 100 Hz latency to
+``contact_force`` and to ``invert/total_force`` (the last topic of an input) with the invert
+on, and to ``contact_force`` with ``invert.enabled:=false``, best-effort inputs.
+
 ``--roughness`` runs the (half-vehicle) node with a rough layout: one floating-slab section
 0-400 m whose rail has a 60 m FRA class 5 profile (0.5-4 m) from chainage 5 m, so every input
 (chainage 0-75 m at 54 km/h) is on the precomputed stretch and its contact_force includes the
@@ -89,14 +96,18 @@ def _rough(directory):
     return layout, table
 
 
-def _start(domain, table, reliability, train=False, rough=None):
+def _start(domain, table, reliability, train=False, rough=None, invert=True):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
     exe = Path(sys.executable).with_name('predictor')
+    # the node's invert table (and sections) go to a cache of the benchmark's own
+    env['FST_ROS_CACHE'] = str(Path(tempfile.gettempdir()) / 'fst_bench_node_cache')
     extra = ['-p', f'train_file:={TRAIN_FILE}'] if train else []
     if rough is not None:
         env['FST_ROS_CACHE'] = str(rough[1].parent / 'cache')
         extra += ['-p', f'layout_file:={rough[0]}', '-p', f'roughness.table_file:={rough[1]}']
+    extra += ['-p', 'invert.complete_at_startup:=true'] if invert else \
+        ['-p', 'invert.enabled:=false']
     return subprocess.Popen([str(exe), '--ros-args', '-p', f'table_file:={table}', '-p',
                              f'input_reliability:={reliability}', *extra, '--log-level',
                              'warn'],
@@ -106,7 +117,7 @@ def _start(domain, table, reliability, train=False, rough=None):
 class Client:
     """Publisher of inputs and subscriber of outputs, spun in a background thread."""
 
-    def __init__(self, domain, train=False):
+    def __init__(self, domain, train=False, invert=False):
         import threading
 
         import rclpy
@@ -130,6 +141,9 @@ class Client:
         if train:
             self.node.create_subscription(PointStamped, 'wheelset_4/rail_displacement',
                                           self._on_last, qos)
+        if invert:
+            self.node.create_subscription(WrenchStamped, 'invert/total_force', self._on_last,
+                                          qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, qos)
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -196,6 +210,8 @@ def main():
                         help='the reference car, braking (see the module docstring)')
     parser.add_argument('--roughness', action='store_true',
                         help='a rough layout (see the module docstring)')
+    parser.add_argument('--invert-ratio', action='store_true',
+                        help='latency with the invert on and off (see the module docstring)')
     opts = parser.parse_args()
     rough = _rough(Path(tempfile.gettempdir()) / 'fst_bench_node_rough') if opts.roughness \
         else None
@@ -204,6 +220,8 @@ def main():
     else:
         table = _table(Path(tempfile.gettempdir()) / 'fst_bench_node_table.npz')
     domain, sock = _domain()
+    if opts.invert_ratio:
+        return _invert_ratio(domain, sock, table, opts.train)
     results = {}
     for reliability in ('reliable', 'best_effort'):
         proc = _start(domain, table, reliability, opts.train, rough)
@@ -269,6 +287,36 @@ def main():
               f'  [{steps}]')
     print('  (node = outputs the node produced, from its /diagnostics; the client shares the 2 '
           'cores and the GIL with its own publishing, so it may miss some)')
+
+
+def _invert_ratio(domain, sock, table, train):
+    """The 100 Hz latency (5 s, best-effort inputs, three alternating rounds) with the invert
+    on (to contact_force and to invert/total_force) and off (to contact_force)."""
+    lat = {'on': [], 'on, invert/total_force': [], 'off': []}
+    for _ in range(3):
+        for on in (True, False):
+            proc = _start(domain, table, 'best_effort', train, invert=on)
+            client = Client(domain, train, invert=on)
+            try:
+                client.braking = False
+                sent = client.run(100.0, 5.0, 10 ** 18)
+                key = 'on' if on else 'off'
+                lat[key] += [client.recv[s] - t for s, t in sent.items() if s in client.recv]
+                if on:
+                    lat['on, invert/total_force'] += [client.recv_last[s] - t for s, t in
+                                                      sent.items() if s in client.recv_last]
+            finally:
+                client.close()
+                proc.send_signal(signal.SIGINT)
+                proc.wait(timeout=60)
+    sock.close()
+    off = np.percentile(lat['off'], 99)
+    print('latency at 100 Hz, best-effort inputs, 3 x 5 s per case (same run):')
+    for key, vals in lat.items():
+        v = np.array(vals) * 1e3
+        print(f'  invert {key:>24}: median {np.median(v):6.3f} ms, p99 '
+              f'{np.percentile(v, 99):6.3f} ms ({np.percentile(v, 99) / (off * 1e3):.2f}x the p99 '
+              f'with the invert off), {v.size} outputs')
 
 
 if __name__ == '__main__':

@@ -354,7 +354,7 @@ REGISTRY = {
         'the node with invert.complete_at_startup true (every invert speed built at start-up) '
         'on the small table there, its invert topics checked bit for bit; this line without '
         'the parameter is LIVE_NODE, run here, and on the default table the complete build '
-        'would add about the harmonic table build time again'),
+        'would add about half the harmonic table build time again'),
 }
 
 

@@ -29,8 +29,8 @@ dynamic part's wake); farther slabs are left out.
 **One combined integral per speed** (:mod:`.passage`): the harmonics and wheelsets are
 summed node by node before the xi-integral, which is refined for Phi itself (rtol 1e-6 of
 max |Phi|), not for every harmonic of G, and every panel's Filon sums at all ~1000 positions
-are one matrix product. A speed costs about 2-3 times one receptance of the harmonic table
-(its quadrature noise, ~1e-6 W, is uniform in s). **Closure:** at every grid speed the table
+are one matrix product. A speed costs 0.1-0.2 s CPU, about 2-3 times one receptance of the
+harmonic table (its quadrature noise, ~1e-6 W, is uniform in s). **Closure:** at every grid speed the table
 checks ``sum_j Phi(s_1 - j L)`` against the exact total (``errors[:, 3]``, in
 :meth:`~InvertTable.describe`).
 
@@ -38,7 +38,7 @@ checks ``sum_j Phi(s_1 - j L)`` against the exact total (``errors[:, 3]``, in
 process) the grid speeds an interpolation needs, the two bracketing speeds and their tangent
 stencils, at most six; :meth:`InvertTable.fill` computes any set in parallel. The predictor
 fills its table lazily by default (a run at constant speed needs 6-7 speeds, a second or
-two, where a complete 0-120 km/h table costs about as much as the harmonic table again), or
+two, where a complete 0-120 km/h table costs 0.4-0.5 times the harmonic table's build), or
 completely at start-up (``invert.complete_at_startup``) so that no update waits on a
 quadrature (:mod:`fst_ros.predict.invert`). Files and the cache as the other tables
 (:mod:`fst_ros.vehicle.grid`): a header with the parameters, the source table's digest, the
@@ -76,8 +76,9 @@ CURVE_VERSION = 1
 REACH_TOL = 1e-5
 #: s grid points per slab length (spacing L / 40: 0.15 m on 6 m slabs)
 POINTS_PER_SLAB = 40
-#: the s grid starts this far before the slab (wheelset 1 ahead of it), m
-AHEAD_M = 25.0
+#: the s grid starts this far before the slab (wheelset 1 ahead of it), m: the measured 1e-5
+#: reach ahead of the vehicle is 18-21 m, 26 m for the half vehicle near 120 km/h
+AHEAD_M = 35.0
 
 
 def behind_m(max_speed):

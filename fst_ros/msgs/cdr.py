@@ -129,15 +129,25 @@ def joint_state(stamp_ns, frame_id, names, position=(), velocity=(), effort=()):
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
     w.buf += struct.pack('<iI', sec, nsec)
     w.string(frame_id)
-    w.u32(len(names))
-    for name in names:
-        w.string(name)
+    w.buf += _string_sequence(tuple(names), (len(w.buf) - 4) % 4)
     for values in (position, velocity, effort):
         w.u32(len(values))
         if len(values):
             w.align(8)
             w.buf += struct.pack(f'<{len(values)}d', *values)
     return bytes(w.buf)
+
+
+@functools.lru_cache(maxsize=1024)
+def _string_sequence(names, offset):
+    """A CDR sequence<string> (count, then each string aligned to 4) starting at ``offset``
+    mod 4 from the payload start, padding included (cached: the slab names repeat)."""
+    w = _Writer()
+    w.buf += b'\x00' * offset                   # stand-in bytes for the alignment only
+    w.u32(len(names))
+    for name in names:
+        w.string(name)
+    return bytes(w.buf[4 + offset:])
 
 
 def read_joint_state(buf):

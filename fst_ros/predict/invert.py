@@ -62,6 +62,7 @@ class Invert:
                                                       wait_s=0.0))
     last: InvertLoad | None = None
     _exact: tuple | None = None            #: (speed, phase) of the last one-section output
+    _name_cache: dict = field(default_factory=dict, repr=False)
 
     def fresh(self):
         """A copy sharing the table with zeroed counters (a second engine)."""
@@ -88,41 +89,52 @@ class Invert:
         else:
             x_ref = x1 + self.lead
             c_lo, c_hi = x_ref - L + lo, x_ref - L + hi
-        names, joints, forces, secs, inside = [], [], [], [], True
-        one = None
+        parts, inside = [], True
         for sec in _sections(layout, c_lo, c_hi + L):
             J = sec.joint_m
             j0 = math.ceil((max(c_lo, sec.start_m - 0.5 * L) - J) / L - 1e-9)
             j1 = math.floor((c_hi - J) / L + 1e-9)
             if math.isfinite(sec.end_m):         # slab j belongs where its midpoint is
                 j1 = min(j1, math.ceil((sec.end_m - 0.5 * L - J) / L - 1e-9) - 1)
-            inside &= sec.start_m - 0.5 * L <= c_lo and c_hi < sec.end_m - 0.5 * L
-            if j1 < j0:
-                continue
-            j = np.arange(j0, j1 + 1)
-            if speed >= 0.0:       # s = x1 - J - j L: increasing s is decreasing j
-                f = table.slab_series(v, x_ref - J - j1 * L, j.size)[::-1]
-            else:                  # s = J + (j + 1) L - x_lead
-                f = table.slab_series(v, J + (j0 + 1) * L - x_ref, j.size)
-            names += [f'{sec.name}/{k}' for k in j.tolist()]
-            joints.append(J + j * L)
-            forces.append(f)
-            secs.append(sec.name)
-            one = sec
-        if not names:
+            inside = inside and sec.start_m - 0.5 * L <= c_lo and c_hi < sec.end_m - 0.5 * L
+            if j1 >= j0:
+                if speed >= 0.0:   # s = x1 - J - j L: increasing s is decreasing j
+                    f = table.slab_series(v, x_ref - J - j1 * L, j1 - j0 + 1)[::-1]
+                else:              # s = J + (j + 1) L - x_lead
+                    f = table.slab_series(v, J + (j0 + 1) * L - x_ref, j1 - j0 + 1)
+                parts.append((sec, j0, j1, f))
+        if not parts:
             self._count('no_slab')
             self.last = None
             return None
-        forces = np.concatenate(forces)
-        load = InvertLoad(tuple(names), np.concatenate(joints), forces, float(forces.sum()),
-                          ' + '.join(secs))
+        if len(parts) == 1:
+            sec, j0, j1, forces = parts[0]
+            load = InvertLoad(self._names(sec.name, j0, j1), sec.joint_m + L * _range(j0, j1),
+                              forces, float(forces.sum()), sec.name)
+        else:
+            forces = np.concatenate([p[3] for p in parts])
+            load = InvertLoad(sum((self._names(p[0].name, p[1], p[2]) for p in parts), ()),
+                              np.concatenate([p[0].joint_m + L * _range(p[1], p[2])
+                                              for p in parts]),
+                              forces, float(forces.sum()), ' + '.join(p[0].name for p in parts))
         self._exact = None
-        if inside and len(secs) == 1:           # every loaded slab exists: the exact check
-            J = one.joint_m
+        if inside and len(parts) == 1:          # every loaded slab exists: the exact check
+            J = parts[0][0].joint_m
             self._exact = (v, (x_ref - J) % L if speed >= 0.0 else (J - x_ref) % L)
         self._count('outputs')
         self.last = load
         return load
+
+    def _names(self, section, j0, j1):
+        """('<section>/<j0>', ..., '<section>/<j1>'), cached (the set changes once a slab)."""
+        key = (section, j0, j1)
+        names = self._name_cache.get(key)
+        if names is None:
+            if len(self._name_cache) > 4096:
+                self._name_cache.clear()
+            names = self._name_cache[key] = tuple(f'{section}/{k}'
+                                                  for k in range(j0, j1 + 1))
+        return names
 
     def _count(self, key):
         self.totals[key] += 1
@@ -160,6 +172,11 @@ class Invert:
             w[k] = 0
         w['wait_s'] = 0.0
         return (STATUS_NAME, level, '; '.join(notes), values)
+
+
+def _range(j0, j1):
+    """np.arange(j0, j1 + 1) as floats."""
+    return np.arange(j0, j1 + 1, dtype=float)
 
 
 def _sections(layout, lo, hi):
