@@ -15,8 +15,8 @@ an input, ``wheelset_4/rail_displacement``.
 
 The node runs with its default ``invert.enabled`` (the force on the invert published with
 every output on floating slab), its invert table built at start-up
-(``invert.complete_at_startup``: no update waits on a lazily computed speed; the first start
-builds it into the cache). ``--invert-ratio`` measures, in one run, only the 100 Hz latency to
+(``invert.build`` ``auto``: no update waits on a lazily computed speed; the first start
+builds it into the benchmark's cache). ``--invert-ratio`` measures, in one run, only the 100 Hz latency to
 ``contact_force`` and to ``invert/total_force`` (the last topic of an input) with the invert
 on, and to ``contact_force`` with ``invert.enabled:=false``, best-effort inputs.
 
@@ -106,8 +106,7 @@ def _start(domain, table, reliability, train=False, rough=None, invert=True):
     if rough is not None:
         env['FST_ROS_CACHE'] = str(rough[1].parent / 'cache')
         extra += ['-p', f'layout_file:={rough[0]}', '-p', f'roughness.table_file:={rough[1]}']
-    extra += ['-p', 'invert.complete_at_startup:=true'] if invert else \
-        ['-p', 'invert.enabled:=false']
+    extra += [] if invert else ['-p', 'invert.enabled:=false']
     return subprocess.Popen([str(exe), '--ros-args', '-p', f'table_file:={table}', '-p',
                              f'input_reliability:={reliability}', *extra, '--log-level',
                              'warn'],

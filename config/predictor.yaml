@@ -33,4 +33,4 @@ fst_predictor:
     invert:                      # the force of the loaded slabs on the tunnel invert
       enabled: true              # publish invert/slab_forces and invert/total_force
       table_file: ""             # invert table .npz; empty = cache (filled as needed)
-      complete_at_startup: false # build every speed at start-up; false = when first needed
+      build: auto                # auto (node: startup, replay: lazy) | startup | lazy

@@ -349,12 +349,11 @@ REGISTRY = {
     '--ros-args -p name:=value': Same(LIVE_NODE, 'the -p syntax, used by every node run here'),
     '--params-file': Run(('test_node_with_params_file',)),
     'fst-precompute --out FILE': Run(('test_precompute_out_file_is_used_by_the_node',)),
-    (LIVE_NODE + ' -p invert.complete_at_startup:=true'): Elsewhere(
-        'tests/ros/test_invert_node.py::test_node_publishes_and_records_the_invert',
-        'the node with invert.complete_at_startup true (every invert speed built at start-up) '
-        'on the small table there, its invert topics checked bit for bit; this line without '
-        'the parameter is LIVE_NODE, run here, and on the default table the complete build '
-        'would add about half the harmonic table build time again'),
+    (LIVE_NODE + ' -p invert.build:=lazy'): Elsewhere(
+        'tests/ros/test_invert_node.py::test_lazy_node_computes_the_speeds_it_needs',
+        'the node with invert.build lazy on the small table and an empty cache there; this '
+        'line without the parameter is LIVE_NODE, run here (its invert table built at '
+        'start-up)'),
 }
 
 

@@ -36,11 +36,11 @@ checks ``sum_j Phi(s_1 - j L)`` against the exact total (``errors[:, 3]``, in
 
 **Lazily or at once.** A table may be partial: :meth:`InvertTable.ensure` computes (in this
 process) the grid speeds an interpolation needs, the two bracketing speeds and their tangent
-stencils, at most six; :meth:`InvertTable.fill` computes any set in parallel. The predictor
-fills its table lazily by default (a run at constant speed needs 6-7 speeds, a second or
-two, where a complete 0-120 km/h table costs 0.4-0.5 times the harmonic table's build), or
-completely at start-up (``invert.complete_at_startup``) so that no update waits on a
-quadrature (:mod:`fst_ros.predict.invert`). Files and the cache as the other tables
+stencils, at most six; :meth:`InvertTable.fill` computes any set in parallel. The node
+builds its table completely at start-up, so that no update waits on a quadrature (a
+complete 0-120 km/h table costs 0.4-0.5 times the harmonic table's build); the offline
+replay fills in lazily only the speeds its bag needs (a run at constant speed: 6-7, a
+second or two); :mod:`fst_ros.predict.invert`, ``invert.build``. Files and the cache as the other tables
 (:mod:`fst_ros.vehicle.grid`): a header with the parameters, the source table's digest, the
 fst_ros version and checksums; a mismatch is refused; a partial cache entry grows as speeds
 are computed (:func:`save_merged`).

@@ -151,8 +151,8 @@ class Invert:
         if w['computed']:
             level = WARN
             notes.append(f'{w["computed"]} invert table speed(s) computed on demand: those '
-                         f'updates waited {w["wait_s"]:.2f} s (invert.complete_at_startup '
-                         f'builds them at start-up)')
+                         f'updates waited {w["wait_s"]:.2f} s (invert.build startup builds '
+                         f'them at start-up)')
         last = self.last
         values = [('state', self.state), ('parts', PARTS), ('table', self.path),
                   ('table_describe', t.describe()),
@@ -199,20 +199,29 @@ def check_invert(params):
                                  f'{str(exc).removeprefix(f"{path}: ")}') from None
 
 
-def load_invert(params, table, *, log=print, progress=None):
+def build_at_startup(params, live):
+    """True when ``invert.build`` asks for the whole table at start-up (module doc)."""
+    mode = params['invert.build']
+    return mode == 'startup' or (mode == 'auto' and live)
+
+
+def load_invert(params, table, *, live=False, log=print, progress=None):
     """:class:`Invert` for the node parameters and the harmonic / train ``table``;
     ParameterError (one line) for an unusable ``invert.table_file``.
 
-    ``invert.complete_at_startup`` builds every missing speed now (in parallel, with
-    ``progress(done, total)``); otherwise the speeds are computed when a prediction first
-    needs them (:meth:`Invert.evaluate`) and saved in the cache.
+    ``invert.build`` ``startup`` builds every missing speed now (in parallel, with
+    ``progress(done, total)``); ``lazy`` computes each when a prediction first needs it
+    (:meth:`Invert.evaluate`) and saves it in the cache; ``auto``: startup for the ``live``
+    node (an update that waited on a quadrature would be answered late on the node's clock,
+    which changes what the input checks see), lazy offline (the replay's clock is the bag's:
+    the outputs are the same either way).
     """
     if not params['invert.enabled']:
         return Invert('disabled')
     path = params['invert.table_file'] or None
     try:
         inv, where = get_or_build_invert_table(
-            table, path=path, complete=params['invert.complete_at_startup'],
+            table, path=path, complete=build_at_startup(params, live),
             workers=params.get('table_workers') or None, progress=progress, log=log)
     except TableError as exc:
         msg = str(exc).removeprefix(f'{path}: ')

@@ -74,8 +74,9 @@ _SPEC = [
      '(invert/slab_forces, invert/total_force); false = no invert topics'),
     ('invert.table_file', '', 'invert table (.npz) built for the harmonic table; empty = the '
      'cache, filled there as needed'),
-    ('invert.complete_at_startup', '', 'build every speed of the invert table at start-up (in '
-     'parallel); false = each speed when a prediction first needs it'),
+    ('invert.build', '', 'when the invert table\'s speeds are computed: startup = every one at '
+     'start-up (in parallel), lazy = each when a prediction first needs it, auto = startup in '
+     'the node, lazy in the offline replay', None, None, ('auto', 'startup', 'lazy')),
 ]
 
 

@@ -71,7 +71,7 @@ class PredictorNode(Node):
         self.table, self.table_path = self._load_table(track, vehicle)
         self.roughness = load_roughness(self.p, config.layout, self.table,
                                         log=self.get_logger().info)
-        self.invert = load_invert(self.p, self.table, log=self.get_logger().info,
+        self.invert = load_invert(self.p, self.table, live=True, log=self.get_logger().info,
                                   progress=self._progress('the invert table'))
         self.engine = PredictorEngine(self.table, config, table_path=self.table_path,
                                       roughness=self.roughness, invert=self.invert)

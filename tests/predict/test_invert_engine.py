@@ -22,7 +22,14 @@ from fst_ros.vehicle.train_table import TrainTable
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
 V = 40 / 3.6                       # a grid speed of the small tables (5 km/h steps)
 T0 = 10 ** 18
-PARAMS = {'invert.enabled': True, 'invert.table_file': '', 'invert.complete_at_startup': False}
+PARAMS = {'invert.enabled': True, 'invert.table_file': '', 'invert.build': 'lazy'}
+
+
+@pytest.fixture(autouse=True)
+def fresh_cache(tmp_path, monkeypatch):
+    """Each test computes its invert speeds into its own cache (what it asserts about lazy
+    computation must not depend on what other tests put in the session's cache)."""
+    monkeypatch.setenv('FST_ROS_CACHE', str(tmp_path / 'cache'))
 
 
 def _run(engine, xs, speed):

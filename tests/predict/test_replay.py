@@ -284,6 +284,10 @@ def test_live_node_fed_the_bag_matches_the_replay(name, rate, until, tmp_path,
     if until:
         offline = offline[:len(live)]
     assert live == offline                                  # bit for bit
+    live_inv = [m.msg.wrench.force.z
+                for m in decode(BagReader(rec).messages(['/invert/total_force']))]
+    offline_inv = [-t for _, t, _, _ in res.invert][:len(live_inv)]
+    assert live_inv == offline_inv and (len(live_inv) > 100 or until)   # the invert too
 
 
 def _stamp_fault_bag(path, runs):

@@ -59,7 +59,6 @@ def test_node_publishes_and_records_the_invert(ros, small_table_file, tmp_path):
     bag = tmp_path / 'rec'
     node = ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
         Parameter('table_file', value=str(small_table_file)),
-        Parameter('invert.complete_at_startup', value=True),
         Parameter('input_reliability', value='reliable'),
         Parameter('record_bag', value=str(bag))]))
     assert node.invert.state == 'on' and node.invert.table.complete     # built at start-up
@@ -71,8 +70,7 @@ def test_node_publishes_and_records_the_invert(ros, small_table_file, tmp_path):
     n = len(samples)
     assert ros.wait_for(lambda: len(slabs) == n and len(totals) == n)
     table = HarmonicTable.load(small_table_file)
-    params = {'invert.enabled': True, 'invert.table_file': '',
-              'invert.complete_at_startup': False}
+    params = {'invert.enabled': True, 'invert.table_file': '', 'invert.build': 'lazy'}
     engine = PredictorEngine(table, EngineConfig(),
                              invert=load_invert(params, table, log=lambda m: None))
     for js, w, (stamp, v, x) in zip(slabs, totals, samples):
@@ -101,6 +99,29 @@ def test_node_publishes_and_records_the_invert(ros, small_table_file, tmp_path):
         assert hashes[name] == type_description_hash(typ) and hashes[name].startswith('RIHS01_')
         qos = recorded[name].offered_qos_profiles
         assert [(q['reliability'], q['durability']) for q in qos] == [('reliable', 'volatile')]
+
+
+def test_lazy_node_computes_the_speeds_it_needs(ros, small_table_file, tmp_path,
+                                                monkeypatch):
+    """invert.build lazy, an empty cache: the node comes up with no invert speed, computes
+    the six of the stencil at the first sample on slab (WARN in /diagnostics), publishes."""
+    from fst_ros.ros.predictor import PredictorNode
+    monkeypatch.setenv('FST_ROS_CACHE', str(tmp_path / 'cache'))
+    node = ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
+        Parameter('table_file', value=str(small_table_file)),
+        Parameter('invert.build', value='lazy'), Parameter('diagnostics_period_s', value=0.2),
+        Parameter('input_reliability', value='reliable')]))
+    assert node.invert.table.computed.sum() == 0
+    slabs = ros.collect(JointState, SLABS)
+    diags = ros.collect(DiagnosticArray, '/diagnostics')
+    samples = _samples(n=4)
+    _publish(ros, samples)
+    assert ros.wait_for(lambda: len(slabs) == len(samples))
+    assert node.invert.table.computed.sum() == 6                   # 45-70 km/h around 54
+    assert ros.wait_for(lambda: any(s.name == 'fst_ros predictor: invert' and s.level == b'\x01'
+                                    and 'on demand' in s.message
+                                    for a in diags for s in a.status), timeout=5)
+    assert list((tmp_path / 'cache').glob('i_*.npz'))            # saved in the cache
 
 
 def test_disabled_invert_has_no_topics(ros, small_table_file):
