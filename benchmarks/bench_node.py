@@ -14,9 +14,9 @@ all four wheelsets), and also measures the latency to the last topic the node pu
 an input, ``wheelset_4/rail_displacement``.
 
 The node runs with its default ``invert.enabled`` (the force on the invert published with
-every output on floating slab), its invert table built at start-up
-(``invert.build`` ``auto``: no update waits on a lazily computed speed; the first start
-builds it into the benchmark's cache). ``--invert-ratio`` measures, in one run, only the 100 Hz latency to
+every output on floating slab), its invert table built at start-up (``invert.build``
+``auto``: no update waits on a lazily computed speed; the first start builds it into the
+benchmark's cache). ``--invert-ratio`` measures, in one run, only the 100 Hz latency to
 ``contact_force`` and to ``invert/total_force`` (the last topic of an input) with the invert
 on, and to ``contact_force`` with ``invert.enabled:=false``, best-effort inputs.
 

@@ -30,9 +30,9 @@ dynamic part's wake); farther slabs are left out.
 summed node by node before the xi-integral, which is refined for Phi itself (rtol 1e-6 of
 max |Phi|), not for every harmonic of G, and every panel's Filon sums at all ~1000 positions
 are one matrix product. A speed costs 0.1-0.2 s CPU, about 2-3 times one receptance of the
-harmonic table (its quadrature noise, ~1e-6 W, is uniform in s). **Closure:** at every grid speed the table
-checks ``sum_j Phi(s_1 - j L)`` against the exact total (``errors[:, 3]``, in
-:meth:`~InvertTable.describe`).
+harmonic table (its quadrature noise, ~1e-6 W, is uniform in s). **Closure:** at every grid
+speed the table checks ``sum_j Phi(s_1 - j L)`` against the exact total (``errors[:, 3]``,
+in :meth:`~InvertTable.describe`).
 
 **Lazily or at once.** A table may be partial: :meth:`InvertTable.ensure` computes (in this
 process) the grid speeds an interpolation needs, the two bracketing speeds and their tangent
@@ -40,10 +40,10 @@ stencils, at most six; :meth:`InvertTable.fill` computes any set in parallel. Th
 builds its table completely at start-up, so that no update waits on a quadrature (a
 complete 0-120 km/h table costs 0.4-0.5 times the harmonic table's build); the offline
 replay fills in lazily only the speeds its bag needs (a run at constant speed: 6-7, a
-second or two); :mod:`fst_ros.predict.invert`, ``invert.build``. Files and the cache as the other tables
-(:mod:`fst_ros.vehicle.grid`): a header with the parameters, the source table's digest, the
-fst_ros version and checksums; a mismatch is refused; a partial cache entry grows as speeds
-are computed (:func:`save_merged`).
+second or two); :mod:`fst_ros.predict.invert`, ``invert.build``. Files and the cache as the
+other tables (:mod:`fst_ros.vehicle.grid`): a header with the parameters, the source
+table's digest, the fst_ros version and checksums; a mismatch is refused; a partial cache
+entry grows as speeds are computed (:func:`save_merged`).
 
 Units: N (down on the invert positive), m, m/s.
 """

@@ -10,8 +10,9 @@ the input's receive time; with a ``train_file`` also ``/wheelset_<j>/contact_for
 ``/wheelset_<j>/rail_displacement`` of every wheelset; with ``invert.enabled``
 ``/invert/slab_forces`` and ``/invert/total_force`` whenever a slab is loaded) and
 ``/diagnostics`` every ``diagnostics_period_s`` of bag time; the outputs carry the QoS the
-node publishes with and the installed type's hash. A summary (JSON + text; per wheelset too for a train) and a PNG
-plot against chainage are written next to it.
+node publishes with and the installed type's hash. A summary (JSON + text; per wheelset too
+for a train, and the invert's range) and a PNG plot against chainage are written next to
+it.
 
 Real time (``--rate R``): publishes ``/clock`` and the recorded topics over DDS like ``ros2 bag
 play --clock``, R times faster than recorded, to drive a live node running with
