@@ -15,7 +15,7 @@ q over the slab`` (N) on it. Modules:
   with roughness: every slab's force history (:func:`~.history.slab_force_history`);
 * :mod:`.online` -- the online force on the invert: one slab's passage curve per speed of the
   node's harmonic table (:class:`~.online.InvertTable`), interpolated per update; the curve
-  itself by one combined integral per speed in :mod:`.passage`;
+  itself by one combined integral per speed in :mod:`.curve`;
 * :mod:`.uniform` -- closed forms on uniform track: the continuous slab and direct fixation
   (the same rail on the same pads on the rigid invert);
 * :mod:`.spectrum` -- third-octave spectra of the force on the invert under random roughness

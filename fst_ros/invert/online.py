@@ -26,7 +26,7 @@ needs the table's grid, not a coarser one). A slab is *loaded* where ``|Phi| >= 
 wheelset 1 to 35-60 m behind the last wheelset at 60-120 km/h, 150 m at 300 km/h (the
 dynamic part's wake); farther slabs are left out.
 
-**One combined integral per speed** (:mod:`.passage`): the harmonics and wheelsets are
+**One combined integral per speed** (:mod:`.curve`): the harmonics and wheelsets are
 summed node by node before the xi-integral, which is refined for Phi itself (rtol 1e-6 of
 max |Phi|), not for every harmonic of G, and every panel's Filon sums at all ~1000 positions
 are one matrix product. A speed costs 0.1-0.2 s CPU, about 2-3 times one receptance of the
@@ -60,7 +60,7 @@ from pathlib import Path
 import numpy as np
 
 from fst_ros import hermite
-from fst_ros.invert.passage import DEFAULT_RTOL, curve_job, force_harmonics
+from fst_ros.invert.curve import DEFAULT_RTOL, curve_job, force_harmonics
 from fst_ros.track import periodic_fourier as pf
 from fst_ros.track.params import TrackParams
 from fst_ros.track.sweep import parallel_map
