@@ -12,7 +12,10 @@ q over the slab`` (N) on it. Modules:
   force (:func:`~.bearing.bearing_force_density`) and the total force on the whole invert,
   exact lines without quadrature (:func:`~.bearing.total_invert_transfer`);
 * :mod:`.history` -- a half vehicle or a train, smooth rail (the slab-joint excitation) and
-  with roughness: every slab's force history (:func:`~.history.slab_force_history`);
+  with roughness: every slab's force history (:func:`~.history.slab_force_history`) and the
+  distributed force at fixed points (:func:`~.history.bearing_force_field`);
+* :mod:`.passage` -- one slab's force during a passage as an exact spectrum (what a point of
+  the tunnel beside the track sees) and its smooth history by the inverse transform;
 * :mod:`.online` -- the online force on the invert: one slab's passage curve per speed of the
   node's harmonic table (:class:`~.online.InvertTable`), interpolated per update; the curve
   itself by one combined integral per speed in :mod:`.curve`;
