@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fst_ros.invert.bearing import _mean_exp, slab_force_density
-from fst_ros.invert.spectrum import _lines, contact_lines, track_variant
+from fst_ros.invert.spectrum import contact_lines, track_variant
 from fst_ros.roughness import response as rr
 from fst_ros.roughness.bloch import bloch_parameter
-from fst_ros.roughness.force_spectrum import third_octave_levels
+from fst_ros.roughness.force_spectrum import line_grid, third_octave_levels
 from fst_ros.track import periodic_fourier as pf
 from fst_ros.vehicle.train import VehicleModel
 from fst_ros.vehicle.train_coupling import steady_response
@@ -118,7 +118,7 @@ def passage_spectrum(track, train, speed, spectrum, *, kind='discrete',
     tr = track_variant(track, kind)
     L = tr.L
     tkind = 'direct' if kind == 'direct' else 'slab'
-    j, k, dk = _lines(lambda_min, lambda_max, f_max, speed, L, n_mu)
+    j, k, dk = line_grid(lambda_min, lambda_max, f_max, speed, L, n_mu)
     # smooth rail: the steady solution (static loads only on uniform track)
     if kind == 'discrete':
         sol = steady_response(tr, model, speed, settings=settings)

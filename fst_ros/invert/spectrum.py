@@ -1,4 +1,4 @@
-"""Third-octave spectra of the force on the tunnel invert, and the insertion loss of a floating slab.
+"""Third-octave spectra of the force on the tunnel invert; the insertion loss of a floating slab.
 
 **What is compared.** The source a rigid tunnel receives is the total force the track puts on
 its invert under the train, ``sum_j F_j(t)`` (N). It is exact per line: a contact force
@@ -38,7 +38,7 @@ import numpy as np
 
 from fst_ros.invert.uniform import transmissibility, uniform_transfer_lines
 from fst_ros.roughness import response as rr
-from fst_ros.roughness.force_spectrum import third_octave_levels, transfer_lines
+from fst_ros.roughness.force_spectrum import line_grid, third_octave_levels, transfer_lines
 from fst_ros.vehicle.train import VehicleModel
 from fst_ros.vehicle.train_coupling import steady_response
 
@@ -110,18 +110,6 @@ def track_variant(track, name):
     raise ValueError(f'track must be one of {TRACKS}, got {name!r}')
 
 
-def _lines(lambda_min, lambda_max, f_max, speed, L, n_mu):
-    """Roughness line indices j and wavenumbers k = (j + 1/2) dk (rad/m), dk (rad/m)."""
-    k_lo = 2.0 * math.pi / lambda_max
-    k_hi = 2.0 * math.pi / lambda_min
-    if f_max is not None:
-        k_hi = min(k_hi, 2.0 * math.pi * f_max / speed)
-    dk = 2.0 * math.pi / (n_mu * L)
-    j = np.arange(math.ceil(k_lo / dk - 0.5), math.floor(k_hi / dk - 0.5) + 1)
-    j = j[j >= 0]
-    return j, (j + 0.5) * dk, dk
-
-
 def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='periodic-fourier',
                lambda_min=rr.DEFAULT_LAMBDA_MIN, lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None,
                n_mu=DEFAULT_N_MU, band=rr.DEFAULT_BAND, settings=None, progress=None,
@@ -165,7 +153,7 @@ def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='period
     model = VehicleModel.from_params(train)
     tr = track_variant(track, kind)
     L = tr.L
-    j, k, dk = _lines(lambda_min, lambda_max, f_max, speed, L, n_mu)
+    j, k, dk = line_grid(lambda_min, lambda_max, f_max, speed, L, n_mu)
     closed = kind == 'direct' or (kind == 'continuous' and method == 'closed-form')
     if kind == 'discrete' and method == 'closed-form':
         raise ValueError('the closed form is for uniform track (continuous or direct)')
@@ -267,7 +255,7 @@ def insertion_loss(track, train, speed, spectrum, *, tracks=TRACKS, f_lo=DEFAULT
     for name in names:
         tr = track_variant(track, name)
         closed = name == 'direct' or (name == 'continuous' and method == 'closed-form')
-        k = _lines(lambda_min, lambda_max, f_max, float(speed), tr.L, n_mu)[1]
+        k = line_grid(lambda_min, lambda_max, f_max, float(speed), tr.L, n_mu)[1]
         A = contact_lines(tr, model, float(speed), k, name, closed, band, settings)
         spectra[name] = invert_psd(track, model, speed, spectrum, kind=name, method=method,
                                    lines=A, **common)

@@ -59,15 +59,7 @@ def direct_fixation_receptance(track, r, *, omega0=0.0, speed=0.0):
     K1 = track.k1 + 1j * track.c1 * W
     delta = (track.EI1 * Polynomial([0, 0, 0, 0, 1]) + K1 - track.m1 * W ** 2).trim()
     kk = continuous._roots(delta, (track.k1 / track.EI1) ** 0.25)
-    res = 1.0 / delta.deriv()(kk)
-    r = np.asarray(r, dtype=float)
-    lower = kk.imag < 0.0
-    rr = r[..., None]
-    e_ahead = np.exp(np.where(lower, -1j * kk * np.maximum(rr, 0.0), 0.0))
-    e_behind = np.exp(np.where(~lower, -1j * kk * np.minimum(rr, 0.0), 0.0))
-    g_ahead = -1j * np.sum(np.where(lower, res * e_ahead, 0.0), axis=-1)
-    g_behind = 1j * np.sum(np.where(~lower, res * e_behind, 0.0), axis=-1)
-    return np.where(r >= 0.0, g_ahead, g_behind)
+    return continuous.residue_sum(kk, 1.0 / delta.deriv()(kk), r)
 
 
 def uniform_receptance(track, r, *, omega0=0.0, speed=0.0, kind='slab'):

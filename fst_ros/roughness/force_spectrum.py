@@ -103,6 +103,20 @@ def third_octave_levels(f, power, *, f_lo=1.0, f_hi=None):
     return centres, levels
 
 
+def line_grid(lambda_min, lambda_max, f_max, speed, L, n_mu):
+    """The roughness lines of a PSD evaluation: indices j, wavenumbers k = (j + 1/2) dk
+    (rad/m) and dk = 2 pi / (n_mu L) (rad/m), for the band lambda_min..lambda_max (m) and
+    frequencies k v / 2 pi <= f_max (Hz, None: no limit) at speed v (m/s)."""
+    k_lo = 2.0 * math.pi / lambda_max
+    k_hi = 2.0 * math.pi / lambda_min
+    if f_max is not None:
+        k_hi = min(k_hi, 2.0 * math.pi * f_max / speed)
+    dk = 2.0 * math.pi / (n_mu * L)
+    j = np.arange(math.ceil(k_lo / dk - 0.5), math.floor(k_hi / dk - 0.5) + 1)
+    j = j[j >= 0]
+    return j, (j + 0.5) * dk, dk
+
+
 def force_psd(track, train, speed, spectrum, *, lambda_min=rr.DEFAULT_LAMBDA_MIN,
               lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None, n_mu=DEFAULT_N_MU,
               band=rr.DEFAULT_BAND, settings=None, progress=None, receptance=None):
@@ -132,14 +146,7 @@ def force_psd(track, train, speed, spectrum, *, lambda_min=rr.DEFAULT_LAMBDA_MIN
         raise ValueError(f'the force spectrum needs a speed > 0 m/s, got {speed}')
     model = VehicleModel.from_params(train)
     L = track.L
-    k_lo = 2.0 * math.pi / lambda_max
-    k_hi = 2.0 * math.pi / lambda_min
-    if f_max is not None:
-        k_hi = min(k_hi, 2.0 * math.pi * f_max / speed)
-    dk = 2.0 * math.pi / (n_mu * L)
-    j = np.arange(math.ceil(k_lo / dk - 0.5), math.floor(k_hi / dk - 0.5) + 1)
-    j = j[j >= 0]
-    k = (j + 0.5) * dk
+    j, k, dk = line_grid(lambda_min, lambda_max, f_max, speed, L, n_mu)
     T = transfer_lines(track, model, speed, k, band=band, settings=settings, progress=progress,
                        receptance=receptance)
     G = np.asarray(spectrum.psd(k), dtype=float)

@@ -51,7 +51,13 @@ def point_receptance(track, r, *, omega0=0.0, speed=0.0, component='rail'):
     num = num if isinstance(num, Polynomial) else Polynomial([num])
     scale = (track.k1 / track.EI1) ** 0.25
     kk = _roots(delta, scale)
-    res = num(kk) / delta.deriv()(kk)                                  # residues (no exp)
+    return residue_sum(kk, num(kk) / delta.deriv()(kk), r)
+
+
+def residue_sum(kk, res, r):
+    """The wavenumber integral (1/2 pi) int N/Delta exp(-i kappa r) dkappa by residues, at r
+    (m): roots kk (rad/m) of Delta and residues ``res = N(kk) / Delta'(kk)``; for r >= 0 the
+    contour closes below (Im kk < 0), for r < 0 above."""
     r = np.asarray(r, dtype=float)
     lower = kk.imag < 0.0
     rr = r[..., None]
