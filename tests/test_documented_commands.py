@@ -323,9 +323,11 @@ REGISTRY = {
     'fst-invert --out DIR': Elsewhere(
         'tests/cli/test_invert_cli.py::test_documented_default_run',
         'slow: 55 s, three speeds, three tracks, the slab histories; pins the README table'),
-    ('fst-invert --train --speed 60 --n-mu 2 --lambda-max 2 --f-max 160 --no-slab-history '
-     '--out DIR'): Elsewhere('tests/cli/test_invert_cli.py::test_documented_car_run',
+    ('fst-invert --train --speed 60 --n-mu 2 --lambda-min 0.4 --lambda-max 2 --f-max 100 '
+     '--no-slab-history --out DIR'): Elsewhere('tests/cli/test_invert_cli.py::test_documented_car_run',
                              'the car at a reduced resolution'),
+    'fst-timedomain': Mention('`fst-timedomain` in a sentence (its slab_forces.csv); its '
+                              'command line is an entry'),
     'fst-invert': Mention('`fst-invert` in a sentence (the README\'s section title is the '
                           'tool\'s name); its command lines are entries'),
     'fst-roughness': Mention('`fst-roughness` in a sentence; its command lines are entries'),

@@ -22,8 +22,8 @@ from fst_ros.vehicle.params import TrainParams
 
 REPO = Path(__file__).resolve().parents[2]
 DOC_DEFAULT = 'fst-invert --out DIR'
-DOC_CAR = ('fst-invert --train --speed 60 --n-mu 2 --lambda-max 2 --f-max 160 '
-           '--no-slab-history --out DIR')
+DOC_CAR = ('fst-invert --train --speed 60 --n-mu 2 --lambda-min 0.4 --lambda-max 2 '
+           '--f-max 100 --no-slab-history --out DIR')
 
 
 def documented(line, **subs):
@@ -119,7 +119,7 @@ def test_documented_car_run(tmp_path):
     track = TrackParams.reference()
     car = TrainParams.from_yaml(REPO / 'config' / 'train_reference.yaml')
     il = insertion_loss(track, car, 60 / 3.6, spectrum('cnossos-iso3095'), n_mu=2,
-                        lambda_max=2.0, f_max=160.0)
+                        lambda_min=0.4, lambda_max=2.0, f_max=100.0, passage=False)
     rows = _rows(out / 'invert_third_octaves.csv')
     assert len(rows) == il.centres.size
     for r, ref in zip(rows, il.insertion_loss('discrete')):
