@@ -54,6 +54,9 @@ DEFAULT_SPEEDS = (40.0, 60.0, 80.0)
 DEFAULT_SPECTRUM = 'cnossos-iso3095'
 #: a band where |IL_discrete - IL_continuous| exceeds this (dB) is "changed by the joints"
 JOINT_EFFECT_DB = 1.0
+#: the continuous slab's contact forces by the residue closed form: the Periodic-Fourier route
+#: gives the same spectra to 1e-14 (tests/invert/test_slab_history.py) at a quarter more time
+CONTINUOUS_METHOD = 'closed-form'
 
 
 class _Parser(argparse.ArgumentParser):
@@ -266,7 +269,7 @@ def run(case, opts, out):
         il = insertion_loss(case['track'], case['model'], kmh / 3.6, case['spectrum'],
                             lambda_min=opts.lambda_min, lambda_max=opts.lambda_max,
                             f_max=opts.f_max, n_mu=opts.n_mu, f_lo=opts.f_lo,
-                            progress=lambda name: bar.update(1))
+                            method=CONTINUOUS_METHOD, progress=lambda name: bar.update(1))
         results.append((kmh, il))
         entry = dict(speed_kmh=kmh, centres_Hz=il.centres.tolist(),
                      rms_roughness_N={t: il.spectra[t].rms()[0] for t in TRACKS},
@@ -290,7 +293,8 @@ def run(case, opts, out):
     summary = dict(program=PROG, vehicle=case['vehicle'], spectrum=opts.spectrum,
                    track=str(opts.track or config_path('track_reference.yaml')),
                    lambda_m=[opts.lambda_min, opts.lambda_max], f_max_Hz=opts.f_max,
-                   n_mu=opts.n_mu, track_on_bearings_Hz=track_on_bearings_hz(case['track']),
+                   n_mu=opts.n_mu, continuous_method=CONTINUOUS_METHOD,
+                   track_on_bearings_Hz=track_on_bearings_hz(case['track']),
                    speeds=entries, time_s=time.perf_counter() - t0)
     return summary, written
 

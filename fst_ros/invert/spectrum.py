@@ -239,7 +239,9 @@ def insertion_loss(track, train, speed, spectrum, *, tracks=TRACKS, f_lo=DEFAULT
                    progress=None):
     """Invert-force spectra of ``tracks`` at one speed and their insertion loss.
 
-    The roughness and numerical parameters are those of :func:`invert_psd`; ``f_lo``,
+    The roughness and numerical parameters are those of :func:`invert_psd` (``method``
+    applies to the continuous slab; the discrete slabs always take the Periodic-Fourier
+    coupling, direct fixation the closed form); ``f_lo``,
     ``f_hi`` (Hz) the range of band centres (default up to the highest roughness frequency).
     With ``passage`` also one slab's passage spectra
     (:func:`fst_ros.invert.passage.passage_spectrum`) from the same contact-force lines.
@@ -257,7 +259,8 @@ def insertion_loss(track, train, speed, spectrum, *, tracks=TRACKS, f_lo=DEFAULT
         closed = name == 'direct' or (name == 'continuous' and method == 'closed-form')
         k = line_grid(lambda_min, lambda_max, f_max, float(speed), tr.L, n_mu)[1]
         A = contact_lines(tr, model, float(speed), k, name, closed, band, settings)
-        spectra[name] = invert_psd(track, model, speed, spectrum, kind=name, method=method,
+        spectra[name] = invert_psd(track, model, speed, spectrum, kind=name,
+                                   method='closed-form' if closed else 'periodic-fourier',
                                    lines=A, **common)
         if passage:
             passages[name] = passage_spectrum(track, model, speed, spectrum, kind=name,

@@ -119,7 +119,8 @@ def test_documented_car_run(tmp_path):
     track = TrackParams.reference()
     car = TrainParams.from_yaml(REPO / 'config' / 'train_reference.yaml')
     il = insertion_loss(track, car, 60 / 3.6, spectrum('cnossos-iso3095'), n_mu=2,
-                        lambda_min=0.4, lambda_max=2.0, f_max=100.0, passage=False)
+                        lambda_min=0.4, lambda_max=2.0, f_max=100.0, passage=False,
+                        method='closed-form')
     rows = _rows(out / 'invert_third_octaves.csv')
     assert len(rows) == il.centres.size
     for r, ref in zip(rows, il.insertion_loss('discrete')):
