@@ -215,6 +215,8 @@ def slab_force_history(track, train, speed, x, *, slabs=(0,), joint=0.0, profile
         Harmonics of the smooth solution (default: chosen by its truncation estimate).
     settings : QuadratureSettings, optional
         Of the slab-force receptances (default rtol :data:`DEFAULT_RTOL`).
+    progress : callable, optional
+        Called as ``progress(done, total)`` positions after each quadrature pass.
 
     Returns
     -------
