@@ -38,7 +38,7 @@ import numpy as np
 
 from fst_ros.track import periodic_fourier as pf
 from fst_ros.track.cross import filon_sums
-from fst_ros.track.quadrature import integrate_real_line
+from fst_ros.track.quadrature import integrate_real_line, relative_max_norm
 from fst_ros.track.waves import layer_impedances, wave_reference
 
 #: load positions closer than this (m) to 0 take the plain Gauss-Kronrod sums
@@ -50,7 +50,7 @@ def bearing_impedance(track, omega):
     return layer_impedances(track, omega)[1]
 
 
-def _mean_exp(z):
+def mean_exp(z):
     """(exp(z) - 1) / z with the limit 1 at z = 0 (complex, elementwise)."""
     z = np.asarray(z, dtype=complex)
     small = np.abs(z) < 1e-12
@@ -65,13 +65,13 @@ def slab_integrals(track, sol):
     ``p exp(-i kappa x)``, each free wave ``u exp(lam (x - x_ref))``.
     """
     L = track.L
-    out = sol.part[:, 1, :] * L * _mean_exp(-1j * sol.kappa * L)
+    out = sol.part[:, 1, :] * L * mean_exp(-1j * sol.kappa * L)
     if sol.coef is not None:
         xref = wave_reference(sol.lam, L)                         # (N, nw): 0 or L
         # decaying waves (x_ref = 0): L (e^{lam L} - 1)/(lam L); growing (x_ref = L): the same
         # with -lam; both bounded by L
         sign = np.where(xref > 0.0, -1.0, 1.0)
-        waves = sol.u[:, 1, :] * L * _mean_exp(sign * sol.lam * L)   # (N, nw)
+        waves = sol.u[:, 1, :] * L * mean_exp(sign * sol.lam * L)   # (N, nw)
         out = out + np.matmul(waves[:, None, :], sol.coef)[:, 0, :]
     return out
 
@@ -131,11 +131,8 @@ def slab_force_receptance(track, speed, s, *, omega0=0.0, harmonics=(0,), settin
             filon_sums(xi, wk, B, d[nz], dmax, X, kron, gauss, nz)
         return kron, gauss
 
-    def norm(abs_err, value):
-        ref = np.abs(value).max()
-        return abs_err.reshape(abs_err.shape[0], -1).max(axis=1) / (ref if ref > 0 else 1.0)
-
-    res = integrate_real_line(panel_func, breaks, scale=X, tol=settings.rtol, error_norm=norm,
+    res = integrate_real_line(panel_func, breaks, scale=X, tol=settings.rtol,
+                              error_norm=relative_max_norm,
                               max_nodes=settings.max_nodes, progress=progress)
     value = res.value / (2.0 * math.pi)
     value = value * np.exp(-2j * math.pi * np.outer(s, harm) / track.L)

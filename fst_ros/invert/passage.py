@@ -30,10 +30,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fst_ros.invert.bearing import _mean_exp, slab_force_density
+from fst_ros.invert.bearing import mean_exp, slab_force_density
 from fst_ros.invert.spectrum import contact_lines, track_variant
 from fst_ros.roughness import response as rr
-from fst_ros.roughness.bloch import bloch_parameter
 from fst_ros.roughness.force_spectrum import line_grid, third_octave_levels
 from fst_ros.track import periodic_fourier as pf
 from fst_ros.vehicle.train import VehicleModel
@@ -55,7 +54,7 @@ def patch_force_density(track, speed, omega, omega0, harmonics, kind='slab'):
         kappa = xi[:, None] - 2.0 * math.pi * harm[None, :] / L
         K1 = track.k1 + 1j * omega[:, None] * track.c1
         d = track.EI1 * kappa ** 4 + K1 - track.m1 * omega[:, None] ** 2
-        return K1 / d * L * _mean_exp(-1j * kappa * L)
+        return K1 / d * L * mean_exp(-1j * kappa * L)
     sol = pf.solve_nodes(track, xi, float(omega0), float(speed), harm)
     return slab_force_density(track, sol, float(speed), float(omega0))
 
@@ -137,7 +136,6 @@ def passage_spectrum(track, train, speed, spectrum, *, kind='discrete',
     A = (contact_lines(tr, model, speed, k, kind, kind != 'discrete', band, settings)
          if lines is None else lines)
     G = np.asarray(spectrum.psd(k), dtype=float) * dk
-    mu, m = bloch_parameter(k, L)
     q = np.arange(-band, band + 1)
     rough = np.zeros(f.size)
     omega_L = 2.0 * math.pi * speed / L

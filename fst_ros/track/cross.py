@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fst_ros.track import periodic_fourier as pf
-from fst_ros.track.quadrature import (NODES, W_GAUSS, W_KRONROD, integrate_real_line, t_of_xi,
-                                      xi_of_t)
+from fst_ros.track.quadrature import (NODES, W_GAUSS, W_KRONROD, integrate_real_line,
+                                      relative_max_norm, t_of_xi, xi_of_t)
 
 #: offsets closer than this (m) are the same offset
 OFFSET_RESOLUTION = 1e-9
@@ -235,11 +235,8 @@ def offset_receptances(track, speed, S, differences, *, omega0=0.0, settings=Non
         return (kron.reshape(n_pan, d.size, n_row, m),
                 gauss.reshape(n_pan, d.size, n_row, m))
 
-    def norm(abs_err, value):
-        ref = np.abs(value).max()
-        return abs_err.reshape(abs_err.shape[0], -1).max(axis=1) / (ref if ref > 0 else 1.0)
-
-    res = integrate_real_line(panel_func, breaks, scale=X, tol=settings.rtol, error_norm=norm,
+    res = integrate_real_line(panel_func, breaks, scale=X, tol=settings.rtol,
+                              error_norm=relative_max_norm,
                               max_nodes=settings.max_nodes, progress=progress)
     value = res.value / (2.0 * math.pi)
     value = value * np.exp(2j * math.pi * d[:, None, None] * rows_p[None] / L)

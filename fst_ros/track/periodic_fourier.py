@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fst_ros.track.quadrature import integrate_real_line
+from fst_ros.track.quadrature import integrate_real_line, relative_max_norm
 from fst_ros.track.waves import diagonal_terms, n_waves, scaled_wave, wave_reference, wave_roots
 
 COMPONENTS = ('rail', 'slab')
@@ -330,12 +330,8 @@ def _integrate(track, speed, omega0, harmonics, nmax, settings, make_projections
         return (_panel_sums(projections, sol, wk, xi.shape[0]).swapaxes(0, 1),
                 _panel_sums(projections, sol, wg, xi.shape[0]).swapaxes(0, 1))
 
-    def norm(abs_err, value):
-        ref = np.abs(value).max()
-        flat = abs_err.reshape(abs_err.shape[0], -1)
-        return flat.max(axis=1) / (ref if ref > 0 else 1.0)
-
-    res = integrate_real_line(panel_func, breaks, scale=X, tol=settings.rtol, error_norm=norm,
+    res = integrate_real_line(panel_func, breaks, scale=X, tol=settings.rtol,
+                              error_norm=relative_max_norm,
                               max_nodes=settings.max_nodes, progress=progress)
     value = res.value / (2.0 * math.pi)
     value = np.stack([v if post is None else v * post for v, post in zip(value, posts)])

@@ -35,6 +35,13 @@ _wg_full[1::2] = _WG
 W_GAUSS = np.concatenate([_wg_full[:-1], _wg_full[::-1]])
 
 
+def relative_max_norm(abs_err, value):
+    """Error norm of vector outputs: per panel, the largest absolute error over all outputs
+    relative to the largest modulus of the current integral (an ``error_norm``)."""
+    ref = np.abs(value).max()
+    return abs_err.reshape(abs_err.shape[0], -1).max(axis=1) / (ref if ref > 0 else 1.0)
+
+
 def xi_of_t(t, scale):
     """Map t in (-1, 1) to xi on the real line (units of ``scale``)."""
     return scale * t / (1.0 - t * t)
