@@ -197,13 +197,16 @@ def figures(out, results, track):
     return ['insertion_loss.png', 'invert_levels.png']
 
 
-def slab_history(out, case, kmh):
+def slab_history(out, case, kmh, solution=None):
     """slab_force_<v>.csv and .png: one slab's force as the vehicle passes, smooth rail, for
-    the three tracks (:func:`fst_ros.invert.passage.smooth_passage`)."""
+    the three tracks (:func:`fst_ros.invert.passage.smooth_passage`; ``solution`` the
+    discrete slabs' steady solution at this speed, if solved)."""
     track, model = case['track'], case['model']
     L = track.L
     x = np.arange(-3.0 * L, 4.0 * L - model.offsets.min(), L / 48.0)   # approach, leave
-    force = {name: smooth_passage(track, model, kmh / 3.6, x, kind=name) for name in TRACKS}
+    force = {name: smooth_passage(track, model, kmh / 3.6, x, kind=name,
+                                  solution=solution if name == 'discrete' else None)
+             for name in TRACKS}
     tag = f'{kmh:g}kmh'
     W = model.static_loads.sum()
     rows = [[f'{xi:.4f}'] + [f'{force[t][i]:.3f}' for t in TRACKS] + [f'{W:.1f}']
@@ -284,7 +287,7 @@ def run(case, opts, out):
                                             for v in il.insertion_loss('continuous', 'slab')],
                      joint_bands=joint_bands(il))
         if not opts.no_slab_history:
-            names, peaks = slab_history(out, case, kmh)
+            names, peaks = slab_history(out, case, kmh, il.solution)
             written += names
             entry['slab_history'] = peaks
         entries.append(entry)

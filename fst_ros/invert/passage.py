@@ -59,6 +59,17 @@ def patch_force_density(track, speed, omega, omega0, harmonics, kind='slab'):
     return slab_force_density(track, sol, float(speed), float(omega0))
 
 
+def smooth_harmonics(track, model, speed, kind, settings=None, solution=None):
+    """(harmonics n, contact force harmonics P (n_w, Nn) N) of the smooth rail: the steady
+    solution on discrete slabs (``solution``, a TrainSolution, if already solved at this
+    speed), the static loads on uniform track."""
+    if kind != 'discrete':
+        return np.array([0]), model.static_loads[:, None].astype(complex)
+    sol = (solution if solution is not None
+           else steady_response(track, model, speed, settings=settings))
+    return np.arange(-sol.S, sol.S + 1), sol.force
+
+
 def passage_transform(track, speed, omega, omega0, amp, harmonics, offsets, kind='slab'):
     """Transform F^(omega) (n_omega,) N s of slab 0's force from the contact forces
     ``amp[w, j] exp(i (omega0 + w_n) t)`` (N, harmonics n = ``harmonics[j]``) of the wheelsets
@@ -96,12 +107,13 @@ class PassageSpectrum:
 def passage_spectrum(track, train, speed, spectrum, *, kind='discrete',
                      lambda_min=rr.DEFAULT_LAMBDA_MIN, lambda_max=rr.DEFAULT_LAMBDA_MAX,
                      f_max=None, n_mu=8, band=rr.DEFAULT_BAND, df=DEFAULT_DF, settings=None,
-                     lines=None):
+                     lines=None, solution=None):
     """One slab's force on the invert during a passage, as energy spectral densities.
 
     Parameters as :func:`fst_ros.invert.spectrum.invert_psd` (``kind`` 'discrete',
     'continuous' or 'direct'); ``df`` the frequency step (Hz); ``lines`` the contact forces
-    of :func:`~fst_ros.invert.spectrum.contact_lines` if computed. The roughness part is the
+    of :func:`~fst_ros.invert.spectrum.contact_lines` and ``solution`` the smooth-rail
+    TrainSolution (discrete slabs) if computed. The roughness part is the
     expectation over the random phases of a stationary roughness of PSD ``spectrum.psd(k)``
     (m^2/(rad/m)); the output grid reaches the highest roughness frequency plus the joints'
     band.
@@ -118,12 +130,7 @@ def passage_spectrum(track, train, speed, spectrum, *, kind='discrete',
     L = tr.L
     tkind = 'direct' if kind == 'direct' else 'slab'
     j, k, dk = line_grid(lambda_min, lambda_max, f_max, speed, L, n_mu)
-    # smooth rail: the steady solution (static loads only on uniform track)
-    if kind == 'discrete':
-        sol = steady_response(tr, model, speed, settings=settings)
-        harm, P = np.arange(-sol.S, sol.S + 1), sol.force
-    else:
-        harm, P = np.array([0]), model.static_loads[:, None].astype(complex)
+    harm, P = smooth_harmonics(tr, model, speed, kind, settings, solution)
     # the grid holds the roughness lines and every harmonic they and the joints drive
     k_top = max(k.max() if k.size else 0.0, 2.0 * math.pi * (harm.max() + 1) / L)
     f_top = (k_top + 2.0 * math.pi * (band + 1) / L) * speed / (2.0 * math.pi)
@@ -157,7 +164,7 @@ def passage_spectrum(track, train, speed, spectrum, *, kind='discrete',
 
 
 def smooth_passage(track, train, speed, x, *, kind='discrete', df=DEFAULT_DF, f_top=None,
-                   settings=None):
+                   settings=None, solution=None):
     """Slab 0's force on the invert (N) on smooth rail against wheelset 1's chainage x (m, from
     the joint starting slab 0), from the exact transform (module docstring) by a direct
     inverse Fourier sum: ``F(t) = df sum_k F^(2 pi f_k) exp(2 pi i f_k t)`` over
@@ -166,7 +173,7 @@ def smooth_passage(track, train, speed, x, *, kind='discrete', df=DEFAULT_DF, f_
 
     ``kind`` 'discrete', 'continuous' (a slab length of it) or 'direct' (a slab length of
     invert under the pads). The sum is periodic in t over 1/df (20 s at the default): x must
-    span less than v / df.
+    span less than v / df. ``solution``: the steady TrainSolution at this speed, if solved.
     """
     speed = float(speed)
     if not (math.isfinite(speed) and speed > 0.0):
@@ -177,11 +184,7 @@ def smooth_passage(track, train, speed, x, *, kind='discrete', df=DEFAULT_DF, f_
     x = np.atleast_1d(np.asarray(x, dtype=float))
     if np.ptp(x) >= speed / df:
         raise ValueError(f'x spans {np.ptp(x):g} m, more than v / df = {speed / df:g} m')
-    if kind == 'discrete':
-        sol = steady_response(tr, model, speed, settings=settings)
-        harm, P = np.arange(-sol.S, sol.S + 1), sol.force
-    else:
-        harm, P = np.array([0]), model.static_loads[:, None].astype(complex)
+    harm, P = smooth_harmonics(tr, model, speed, kind, settings, solution)
     if f_top is None:
         # the harmonics plus the static passage's band (wavenumbers of the track, ~ 4 rad/m)
         f_top = (harm.max() + 1) * speed / tr.L + 8.0 * speed / (2.0 * math.pi)

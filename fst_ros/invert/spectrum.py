@@ -113,7 +113,7 @@ def track_variant(track, name):
 def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='periodic-fourier',
                lambda_min=rr.DEFAULT_LAMBDA_MIN, lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None,
                n_mu=DEFAULT_N_MU, band=rr.DEFAULT_BAND, settings=None, progress=None,
-               lines=None):
+               lines=None, solution=None):
     """Spectrum of the force on the invert for a random roughness, at one constant speed.
 
     Parameters
@@ -140,6 +140,8 @@ def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='period
     lines : ndarray, optional
         The contact force per unit roughness of the lines (:func:`contact_lines` on the same
         grid), when already computed.
+    solution : TrainSolution, optional
+        The smooth-rail steady solution at this speed (discrete slabs), when already solved.
 
     Returns
     -------
@@ -173,7 +175,8 @@ def invert_psd(track, train, speed, spectrum, *, kind='discrete', method='period
     cpsd = np.zeros((model.n_wheelsets, n_f))
     for w in range(model.n_wheelsets):
         np.add.at(cpsd[w], idx.ravel(), (np.abs(A[:, w]) ** 2 * G[:, None]).ravel())
-    line_f, line_p, cline_p, S = _joint_lines(tr, model, speed, kind, tkind, settings)
+    line_f, line_p, cline_p, S = _joint_lines(tr, model, speed, kind, tkind, settings,
+                                              solution)
     return InvertSpectrum(speed=speed, track=kind, f=(np.arange(n_f) + 0.5) * df, df=df,
                           psd=psd / df, contact_psd=cpsd / df, line_f=line_f,
                           line_power=line_p, contact_line_power=cline_p,
@@ -195,12 +198,13 @@ def contact_lines(tr, model, speed, k, kind, closed, band, settings=None, progre
     return transfer_lines(tr, model, speed, k, band=band, settings=settings, progress=progress)
 
 
-def _joint_lines(tr, model, speed, kind, tkind, settings):
+def _joint_lines(tr, model, speed, kind, tkind, settings, solution=None):
     """Slab-passing lines (f Hz, invert mean square N^2, contact mean square (n_w, n) N^2)."""
     if kind != 'discrete':
         z = np.zeros(0)
         return z, z, np.zeros((model.n_wheelsets, 0)), 0
-    sol = steady_response(tr, model, speed, settings=settings)
+    sol = (solution if solution is not None
+           else steady_response(tr, model, speed, settings=settings))
     n = np.arange(1, sol.S + 1)
     P = sol.force[:, sol.S + n]                                           # (n_w, n)
     w = 2.0 * math.pi * n * speed / tr.L
@@ -220,6 +224,7 @@ class InsertionLoss:
     #: track name -> (n_b,) dB re 1 N^2 s: one slab's force during the passage (band energy)
     slab_levels: dict = field(default_factory=dict)
     passages: dict = field(default_factory=dict)   #: track name -> PassageSpectrum
+    solution: object = None      #: the discrete slabs' smooth-rail TrainSolution (or None)
 
     def insertion_loss(self, name, parts='all'):
         """(n_b,) dB: L_direct - L_name (positive: isolation); ``parts`` 'all' or
@@ -254,17 +259,21 @@ def insertion_loss(track, train, speed, spectrum, *, tracks=TRACKS, f_lo=DEFAULT
     common = dict(lambda_min=lambda_min, lambda_max=lambda_max, f_max=f_max, n_mu=n_mu,
                   band=band, settings=settings)
     spectra, passages = {}, {}
+    solution = None
     for name in names:
         tr = track_variant(track, name)
         closed = name == 'direct' or (name == 'continuous' and method == 'closed-form')
         k = line_grid(lambda_min, lambda_max, f_max, float(speed), tr.L, n_mu)[1]
         A = contact_lines(tr, model, float(speed), k, name, closed, band, settings)
+        if name == 'discrete':
+            solution = steady_response(tr, model, float(speed), settings=settings)
+        sol = solution if name == 'discrete' else None
         spectra[name] = invert_psd(track, model, speed, spectrum, kind=name,
                                    method='closed-form' if closed else 'periodic-fourier',
-                                   lines=A, **common)
+                                   lines=A, solution=sol, **common)
         if passage:
             passages[name] = passage_spectrum(track, model, speed, spectrum, kind=name,
-                                              lines=A, **common)
+                                              lines=A, solution=sol, **common)
         if progress is not None:
             progress(name)
     top = f_hi or min(s.f_top for s in spectra.values())
@@ -275,4 +284,4 @@ def insertion_loss(track, train, speed, spectrum, *, tracks=TRACKS, f_lo=DEFAULT
     slab = {name: ps.third_octaves(f_lo, top)[1] for name, ps in passages.items()}
     return InsertionLoss(speed=float(speed), centres=centres, levels=levels,
                          roughness_levels=rough, spectra=spectra, slab_levels=slab,
-                         passages=passages)
+                         passages=passages, solution=solution)
