@@ -45,14 +45,16 @@ def test_constant_speed_run_writes_csv_png_and_summary(tmp_path, capsys):
     cycle = _read_csv(out / 'steady_cycle.csv')
     assert np.all(np.diff(cycle['phase']) > 0) and cycle['phase'][-1] < 6.0
     assert 'DMF max' in capsys.readouterr().out
-    # every slab's force on the invert: the slab under the wheel carries nearly its load
+    # every slab's force on the invert: the slab under the wheel carries nearly its load; the
+    # slabs' sum is the contact force but for the track's inertia in the start-up (measured
+    # 2.3 % at the last sample, 1.02 W on the slab under the wheel)
     slabs = _read_csv(out / 'slab_forces.csv')
     assert list(slabs)[:2] == ['t', 'x'] and len(slabs) > 3
     assert np.array_equal(slabs['t'], cols['t'])
     under = np.floor(cols['x'][-1] / 6.0).astype(int)
     total = sum(np.nan_to_num(slabs[k][-1]) for k in slabs if k.startswith('slab_force_'))
-    assert total == pytest.approx(cols['force'][-1], rel=0.1)
-    assert slabs[f'slab_force_{under}'][-1] > 0.4 * weight
+    assert total == pytest.approx(cols['force'][-1], rel=0.07)
+    assert 0.9 < slabs[f'slab_force_{under}'][-1] / weight < 1.1
 
 
 def test_braking_run(tmp_path):
