@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fst_ros.cli.roughness import load_vehicle
 from fst_ros.invert.passage import smooth_passage
 from fst_ros.invert.spectrum import DEFAULT_F_LO, DEFAULT_N_MU, TRACKS, insertion_loss
 from fst_ros.invert.uniform import track_on_bearings_hz
@@ -45,7 +46,6 @@ from fst_ros.paramset import config_path
 from fst_ros.roughness.response import DEFAULT_LAMBDA_MAX, DEFAULT_LAMBDA_MIN
 from fst_ros.roughness.spectra import STANDARD_SPECTRA, spectrum
 from fst_ros.track.params import TrackParams
-from fst_ros.vehicle.params import TrainParams, VehicleParams
 from fst_ros.vehicle.train import VehicleModel
 
 PROG = 'fst-invert'
@@ -119,12 +119,7 @@ def prepare(opts):
         raise ValueError(f'--n-mu must be in 1..256, got {opts.n_mu}')
     sp = spectrum(opts.spectrum)
     track = TrackParams.from_yaml(opts.track) if opts.track else TrackParams.reference()
-    if opts.train is not None:
-        path = opts.train or config_path('train_reference.yaml')
-        train, label = TrainParams.from_yaml(path), f'train {path}'
-    else:
-        path = opts.vehicle or config_path('vehicle_reference.yaml')
-        train, label = VehicleParams.from_yaml(path), f'half vehicle {path}'
+    train, label = load_vehicle(opts)
     return dict(speeds=speeds, spectrum=sp, track=track, train=train, vehicle=label,
                 model=VehicleModel.from_params(train))
 
