@@ -8,28 +8,23 @@ does not see and that a fork would copy in an unknown state. The forkserver's on
 BLAS pools, which OpenBLAS shuts down around a fork. As with 'spawn', each worker imports the
 main script (not as ``__main__``): a script that sweeps with several workers must keep its
 top-level work under ``if __name__ == '__main__':``; without it the workers die and the sweep
-raises RuntimeError (it does not hang).
+raises RuntimeError (it does not hang). The pool, the other backends (a Dask cluster), the
+shards that make a killed build resume and the batching of jobs into tasks are
+:mod:`fst_ros.compute`; :func:`parallel_map` is every table builder's way into it.
 """
 from __future__ import annotations
 
-import multiprocessing
-import os
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
-
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from fst_ros.compute.backends import (FORKSERVER_PRELOAD, START_METHOD, PoolBackend,
+                                      SerialBackend, default_workers)
+from fst_ros.compute.tasks import current, run_jobs
 from fst_ros.track.cross import offset_receptances
 from fst_ros.track.periodic_fourier import QuadratureSettings, harmonic_receptance
 
 
-def default_workers():
-    """Number of worker processes: the CPUs this process may run on."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+__all__ = ['FORKSERVER_PRELOAD', 'START_METHOD', 'default_workers', 'parallel_map',
+           'receptance_sweep']
 
 
 def _one(job):
@@ -41,58 +36,32 @@ def _one(job):
     return res.value, res.rel_error, res.n_nodes, res.converged
 
 
-#: start method of the worker processes (never 'fork': see the module docstring)
-START_METHOD = 'forkserver'
-#: imported once by the forkserver so that each worker starts without imports
-FORKSERVER_PRELOAD = ('numpy', 'threadpoolctl', 'fst_ros.track.params',
-                      'fst_ros.track.periodic_fourier', 'fst_ros.track.cross',
-                      'fst_ros.track.sweep', 'fst_ros.roughness.table')
-
-
-def _context(method):
-    """The multiprocessing context of ``method`` (forkserver: with the preloaded modules)."""
-    ctx = multiprocessing.get_context(method)
-    if method == 'forkserver':
-        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))   # no effect once it runs
-    return ctx
-
-
-def _single_blas_thread():
-    """Limit BLAS to one thread in this process: one worker per core, no oversubscription."""
-    threadpool_limits(limits=1)
-
-
 def parallel_map(func, jobs, *, workers=None, progress=None, start_method=START_METHOD):
-    """[func(job) for job in jobs] in worker processes (module docstring), in order.
+    """[func(job) for job in jobs], in order, through :func:`fst_ros.compute.tasks.run_jobs`.
 
-    ``func`` must be a module-level function (picklable); ``workers`` processes (default: all
-    CPUs; 1 = in this process); ``progress`` is called with the number of finished jobs.
+    ``workers=1``: in this process. Otherwise the backend of the active
+    :func:`fst_ros.compute.using` context (a Dask cluster, a shared local pool), else a local
+    pool of ``workers`` processes (default: all CPUs) started by ``start_method`` for this call
+    (module docstring). Finished jobs are read from, and new ones written to, the context's
+    shard store if it has one. ``func`` must be a module-level function (picklable);
+    ``progress`` is called with the number of finished jobs.
     """
     jobs = list(jobs)
-    workers = default_workers() if workers is None else max(1, int(workers))
-    results = []
-    if workers == 1 or len(jobs) <= 1:
-        with threadpool_limits(limits=1):
-            for job in jobs:
-                results.append(func(job))
-                if progress:
-                    progress(len(results))
-        return results
-    pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=_context(start_method),
-                               initializer=_single_blas_thread)
+    ctx = current()
+    if workers is not None and int(workers) <= 1:
+        backend = SerialBackend()
+    elif ctx is not None and ctx.backend is not None:
+        backend = ctx.backend
+    elif len(jobs) <= 1:
+        backend = SerialBackend()
+    else:
+        n = default_workers() if workers is None else int(workers)
+        backend = PoolBackend(min(n, len(jobs)), start_method=start_method)
     try:
-        for res in pool.map(func, jobs):
-            results.append(res)
-            if progress:
-                progress(len(results))
-    except BrokenProcessPool as exc:
-        raise RuntimeError(
-            'a receptance worker process died: killed (out of memory?), or started from a '
-            "script without `if __name__ == '__main__':` around its top-level code (its "
-            'workers import the main script; or use workers=1)') from exc
+        return run_jobs(func, jobs, backend=backend, progress=progress)
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-    return results
+        if ctx is None or backend is not ctx.backend:
+            backend.close()
 
 
 def receptance_sweep(track, speeds, S, *, outputs=(('rail', 0.0),), settings=None,

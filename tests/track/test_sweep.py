@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from fst_ros.compute import backends
 from fst_ros.track import sweep
 from fst_ros.track.params import TrackParams
 
@@ -27,7 +28,7 @@ def asked(monkeypatch):
         methods.append(method)
         return real(method)
 
-    monkeypatch.setattr(sweep.multiprocessing, 'get_context', get_context)
+    monkeypatch.setattr(backends.multiprocessing, 'get_context', get_context)
     return methods
 
 
