@@ -347,6 +347,20 @@ def build_roughness_table(track, offsets, *, speeds=None, n_mu=DEFAULT_N_MU, ban
                           meta=meta)
 
 
+def cached_roughness_table_path(track, offsets, *, speeds=None, n_mu=DEFAULT_N_MU,
+                                band=DEFAULT_BAND, lambda_min=DEFAULT_LAMBDA_MIN,
+                                f_max=DEFAULT_F_MAX, settings=None):
+    """Path where the roughness table of this request is cached (it may not exist yet): a
+    prefix of :func:`table_key` under :func:`fst_ros.vehicle.cache.cache_dir`."""
+    from fst_ros.vehicle.cache import cache_dir
+    settings = settings or QuadratureSettings(rtol=DEFAULT_RTOL)
+    speeds = np.asarray([v / 3.6 for v in DEFAULT_SPEEDS_KMH] if speeds is None else speeds,
+                        dtype=float)
+    key = table_key(track, offsets, speeds, n_mu=n_mu, band=band, lambda_min=lambda_min,
+                    f_max=f_max, settings=settings)
+    return cache_dir() / f'b_{key[:20]}.npz'
+
+
 def get_or_build_roughness_table(track, offsets, *, path=None, speeds=None, n_mu=DEFAULT_N_MU,
                                  band=DEFAULT_BAND, lambda_min=DEFAULT_LAMBDA_MIN,
                                  f_max=DEFAULT_F_MAX, settings=None, workers=None,
@@ -357,14 +371,15 @@ def get_or_build_roughness_table(track, offsets, *, path=None, speeds=None, n_mu
     A file named by the user must match the track and offsets (TableError otherwise); a
     cached file must also record the request's key, else it is rebuilt.
     """
-    from fst_ros.vehicle.cache import cache_dir
     settings = settings or QuadratureSettings(rtol=DEFAULT_RTOL)
     speeds_ = np.asarray([v / 3.6 for v in DEFAULT_SPEEDS_KMH] if speeds is None else speeds,
                          dtype=float)
     key = table_key(track, offsets, speeds_, n_mu=n_mu, band=band, lambda_min=lambda_min,
                     f_max=f_max, settings=settings)
     cached = path is None
-    path = cache_dir() / f'b_{key[:20]}.npz' if cached else path
+    path = cached_roughness_table_path(track, offsets, speeds=speeds_, n_mu=n_mu, band=band,
+                                       lambda_min=lambda_min, f_max=f_max,
+                                       settings=settings) if cached else path
 
     def build():
         return build_roughness_table(track, offsets, speeds=speeds_, n_mu=n_mu, band=band,
