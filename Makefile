@@ -1,7 +1,8 @@
 # fst_ros: the two set-up commands (see README.md).
 #   make demo   - the main job
 #   make test   - the whole test suite
-# Both create or reuse the virtual environment .venv (scripts/bootstrap_env.sh).
+# Both create or reuse the virtual environment .venv (scripts/bootstrap_env.sh); the tests
+# also install the optional extra fst_ros[dask] (requirements/lock-dask.txt).
 FST_VENV ?= $(CURDIR)/.venv
 export FST_VENV
 PY := $(FST_VENV)/bin/python
@@ -14,5 +15,6 @@ env:
 demo: env
 	@$(PY) -m fst_ros.cli.demo
 
-test: env
+test:
+	@FST_EXTRAS=dask scripts/bootstrap_env.sh
 	@$(PY) -m pytest $(PYTEST_ARGS)

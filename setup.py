@@ -25,6 +25,8 @@ setup(
     ] + [(os.path.join('share', package_name, 'bags', os.path.basename(d)), _files(d + '/*'))
          for d in _files('bags/*') if os.path.isdir(d) and d != 'bags/layouts'],
     install_requires=['setuptools'],
+    # builds on a Dask distributed cluster (fst_ros.compute); pinned in requirements/
+    extras_require={'dask': ['dask>=2024.1', 'distributed>=2024.1']},
     zip_safe=True,
     maintainer='fst_ros maintainers',
     maintainer_email='maintainers@users.noreply.fstros.example',

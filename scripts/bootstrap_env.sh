@@ -9,6 +9,9 @@
 #   FST_ROS_FROM  where rclpy comes from: auto (default) | wheels | system
 #                 auto = "system" when ROS_DISTRO=jazzy is sourced and rclpy imports,
 #                 otherwise "wheels" (ROS 2 Jazzy from PyPI wheels into the venv).
+#   FST_EXTRAS    optional extras to install as well (comma-separated; known: dask, the
+#                 pins of requirements/lock-dask.txt: builds on a Dask cluster). `make test`
+#                 asks for dask; `make demo` for none. Each extra has a stamp of its own.
 # Installing again is a no-op (no download) unless the lock file, the mode or the package
 # metadata changed: a stamp in the venv records what was installed.
 set -euo pipefail
@@ -17,6 +20,13 @@ venv=${FST_VENV:-$repo/.venv}
 py=${PYTHON:-python3}
 from=${FST_ROS_FROM:-auto}
 lock=$repo/requirements/lock.txt
+extras=${FST_EXTRAS:-}
+for extra in ${extras//,/ }; do
+  case "$extra" in
+    dask) ;;
+    *) echo "bootstrap_env: FST_EXTRAS may list dask only (got '$extra')" >&2; exit 2 ;;
+  esac
+done
 
 case "$from" in
   auto)
@@ -41,7 +51,22 @@ stamp_input() {
 }
 want=$(stamp_input | sha256sum | cut -d' ' -f1)
 stamp=$venv/.fst_ros_stamp
+install_extras() {      # each extra: its pins, recorded by a stamp of its own
+  for extra in ${extras//,/ }; do
+    elock=$repo/requirements/lock-$extra.txt
+    ewant=$( { echo "$want"; cat "$elock"; } | sha256sum | cut -d' ' -f1)
+    estamp=$venv/.fst_ros_stamp_$extra
+    if [ -f "$estamp" ] && [ "$(cat "$estamp")" = "$ewant" ]; then
+      continue
+    fi
+    echo "bootstrap_env: installing the extra $extra" >&2
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check --prefer-binary \
+      --no-deps -r "$elock"
+    echo "$ewant" > "$estamp"
+  done
+}
 if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+  install_extras
   exit 0
 fi
 
@@ -77,4 +102,5 @@ pipq --no-deps --no-build-isolation -e "$repo"
 "$vpy" -c 'import rclpy, numpy, scipy, mcap, rosbags, fst_ros' \
   || { echo "bootstrap_env: the environment does not import; see above" >&2; exit 1; }
 echo "$want" > "$stamp"
+install_extras
 echo "bootstrap_env: ready ($("$vpy" -V), rclpy from $mode)" >&2

@@ -21,7 +21,8 @@ REPO = Path(__file__).resolve().parents[1]
 #: environment variable -> sub-directory of the session's scratch directory
 HERMETIC_DIRS = {'FST_ROS_CACHE': 'cache/fst_ros/tables', 'ROS_HOME': 'ros',
                  'ROS_LOG_DIR': 'ros/log', 'MPLCONFIGDIR': 'matplotlib',
-                 'XDG_CACHE_HOME': 'cache'}
+                 'XDG_CACHE_HOME': 'cache', 'DASK_TEMPORARY_DIRECTORY': 'dask',
+                 'DASK_CONFIG': 'dask-config'}
 SCRATCH = Path(tempfile.mkdtemp(prefix='fst_ros_tests_'))
 os.environ['FST_ROS_TEST_SCRATCH'] = str(SCRATCH)
 for _var, _sub in HERMETIC_DIRS.items():

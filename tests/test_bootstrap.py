@@ -31,6 +31,26 @@ def test_second_run_is_a_no_op():
     assert elapsed < 10.0
 
 
+def test_the_dask_extra_is_installed_once_and_recorded():
+    venv = Path(sys.prefix)
+    if not (venv / '.fst_ros_stamp_dask').is_file():
+        pytest.skip('the tests did not run through `make test` (FST_EXTRAS=dask)')
+    env = dict(os.environ, FST_VENV=str(venv), PYTHON=sys._base_executable, FST_EXTRAS='dask')
+    env.pop('ROS_DISTRO', None)
+    proc = _run(env)
+    assert proc.returncode == 0 and proc.stderr == '' and proc.stdout == ''
+    import distributed
+    pins = (REPO / 'requirements' / 'lock-dask.txt').read_text()
+    assert f'distributed=={distributed.__version__}' in pins.splitlines()
+
+
+def test_rejects_unknown_extra(tmp_path):
+    env = dict(os.environ, FST_VENV=str(tmp_path / 'v'), FST_EXTRAS='dask,ray')
+    proc = _run(env)
+    assert proc.returncode == 2 and "FST_EXTRAS may list dask only (got 'ray')" in proc.stderr
+    assert not (tmp_path / 'v').exists()
+
+
 def test_rejects_unknown_mode(tmp_path):
     env = dict(os.environ, FST_VENV=str(tmp_path / 'v'), FST_ROS_FROM='apt')
     proc = _run(env)

@@ -7,7 +7,8 @@ from pathlib import Path
 from fst_ros.vehicle.cache import cache_dir
 
 SCRATCH = Path(os.environ['FST_ROS_TEST_SCRATCH'])    # set by tests/conftest.py
-VARS = ('FST_ROS_CACHE', 'ROS_HOME', 'ROS_LOG_DIR', 'MPLCONFIGDIR', 'XDG_CACHE_HOME')
+VARS = ('FST_ROS_CACHE', 'ROS_HOME', 'ROS_LOG_DIR', 'MPLCONFIGDIR', 'XDG_CACHE_HOME',
+        'DASK_TEMPORARY_DIRECTORY', 'DASK_CONFIG')
 
 
 def test_every_cache_and_log_directory_points_into_the_scratch_directory():
