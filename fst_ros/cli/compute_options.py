@@ -77,16 +77,24 @@ def make_backend(opts):
     return PoolBackend(opts.workers)
 
 
-@contextmanager
 def compute_session(opts, *, log=print, prog=''):
-    """The :func:`fst_ros.compute.using` context of the options (checked first); logs the
-    backend at the start and :meth:`RunStats.describe` at the end."""
+    """The :func:`fst_ros.compute.using` context of the options, to enter with ``with``.
+
+    The options are checked and the backend is started here, before the build (ValueError or
+    :class:`~fst_ros.compute.ComputeError`, one line each: the caller's exit 2); the context
+    logs a Dask backend at the start and :meth:`RunStats.describe` at the end, and closes the
+    backend."""
     check_compute_options(opts)
     store = None if opts.no_shards else ShardStore(opts.shards or default_shard_dir())
     backend = make_backend(opts)
     prefix = f'{prog}: ' if prog else ''
     if not isinstance(backend, (SerialBackend, PoolBackend)):
         log(f'{prefix}builds on {backend.describe()}')
+    return _session(backend, store, log, prefix)
+
+
+@contextmanager
+def _session(backend, store, log, prefix):
     with using(backend, store=store, close=True) as ctx:
         yield ctx
         if ctx.stats.calls:

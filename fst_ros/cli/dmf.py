@@ -1,7 +1,9 @@
 """``fst-dmf``: dynamic magnification factor against speed (Fig. 6), PNG and CSV.
 
 The curves come from :mod:`fst_ros.vehicle.dmf`; with ``--train [FILE]`` every wheelset of a
-train instead (:mod:`fst_ros.cli.train_dmf`, :mod:`fst_ros.vehicle.train_dmf`).
+train instead (:mod:`fst_ros.cli.train_dmf`, :mod:`fst_ros.vehicle.train_dmf`). Where the
+receptance sweeps run (``--workers``, ``--scheduler``, ``--cluster local``) and their shards:
+:mod:`fst_ros.cli.compute_options`.
 """
 from __future__ import annotations
 
@@ -10,11 +12,12 @@ import sys
 
 import numpy as np
 
+from fst_ros.cli.compute_options import add_compute_options, compute_session
+from fst_ros.compute import ComputeError
 from fst_ros.outputs import out_dir, pyplot, write_csv
 from fst_ros.paramset import ParameterError
 from fst_ros.vehicle.dmf import dmf_curves, resonance_speeds, vehicle_track_resonances
 from fst_ros.vehicle.params import load_track_vehicle
-
 
 
 def main(args=None):
@@ -30,7 +33,6 @@ def main(args=None):
     parser.add_argument('--tol', type=float, default=1e-4,
                         help='force truncation tolerance, fraction of (M1+M2)g (with --train: '
                              'of the largest static wheelset load)')
-    parser.add_argument('--workers', type=int, help='processes (default: all CPUs)')
     parser.add_argument('--track', help='track parameter YAML')
     parser.add_argument('--vehicle', help='vehicle parameter YAML (not with --train)')
     parser.add_argument('--train', nargs='?', const='', metavar='FILE',
@@ -43,7 +45,19 @@ def main(args=None):
                         help='with --train: the train table file to use (built there when '
                              'missing; default: the cache, as fst-precompute --train)')
     parser.add_argument('--no-progress', action='store_true')
+    add_compute_options(parser)
     opts = parser.parse_args(args)
+    try:
+        session = compute_session(opts, prog='fst-dmf')
+    except (ComputeError, ValueError) as exc:
+        print(f'fst-dmf: {exc}', file=sys.stderr)
+        return 2
+    with session:
+        return _run(opts)
+
+
+def _run(opts):
+    """The half vehicle's curves (or --train's, :mod:`fst_ros.cli.train_dmf`)."""
     if opts.train is not None:
         from fst_ros.cli.train_dmf import run_train
         return run_train(opts)

@@ -126,12 +126,13 @@ def _build(opts, desc, unit, build):
     def log(m):
         return bar.write(m) if not opts.no_progress else print(m)
     try:
-        with compute_session(opts, log=log, prog='fst-precompute'):
-            table, path = build(progress, log)
+        session = compute_session(opts, log=log, prog='fst-precompute')
     except (ComputeError, ValueError) as exc:
         bar.close()
         print(f'fst-precompute: {exc}', file=sys.stderr)
         return 2
+    with session:
+        table, path = build(progress, log)
     bar.close()
     print(path)
     return 0

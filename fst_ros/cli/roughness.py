@@ -38,8 +38,10 @@ import numpy as np
 from fst_ros.outputs import out_dir, write_csv
 from fst_ros.cli.roughness_figures import bands as _bands
 from fst_ros.cli.roughness_figures import position_figure, spectra_figure
+from fst_ros.cli.compute_options import add_compute_options, compute_session
 from fst_ros.cli.roughness_profile import (profile_summary, profile_text, run_speed_profile,
                                            write_profile_outputs)
+from fst_ros.compute import ComputeError
 from fst_ros.paramset import config_path
 from fst_ros.roughness.force_spectrum import force_psd
 from fst_ros.roughness.path import QS_FLAG_FRACTION
@@ -133,6 +135,7 @@ def build_parser():
                    help='chainage of a slab joint, m [0]')
     p.add_argument('--out', default='out/roughness', help='output directory [out/roughness]')
     p.add_argument('--no-progress', action='store_true', help='no progress bars')
+    add_compute_options(p)          # the --speed-profile tables' builds
     return p
 
 
@@ -445,7 +448,13 @@ def main_speed_profile(case, opts, out, t_start):
     """The --speed-profile run of :func:`main` (after the checks)."""
     log = print
     try:
-        res, info = run_speed_profile(case, opts, out, log)
+        session = compute_session(opts, prog=PROG, log=log)
+    except (ComputeError, ValueError) as exc:
+        print(f'{PROG}: {exc}', file=sys.stderr)
+        return 2
+    try:
+        with session:
+            res, info = run_speed_profile(case, opts, out, log)
     except ValueError as exc:                   # a --smooth-table file that does not fit
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 2
@@ -485,6 +494,11 @@ def main(argv=None):
         opts = build_parser().parse_args(argv)
     except SystemExit as exc:                   # --help (0) or a one-line usage error (2)
         return exc.code
+    if opts.speed_profile is None and (opts.workers is not None or opts.scheduler or
+                                       opts.cluster or opts.shards or opts.no_shards):
+        print(f'{PROG}: --workers, --scheduler, --cluster and --shards are for the tables of '
+              f'--speed-profile', file=sys.stderr)
+        return 2
     try:
         case = prepare(opts)
         out = opts.out
