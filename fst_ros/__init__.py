@@ -5,7 +5,9 @@ Layers, each importing only those below it (asserted by ``tests/test_layering.py
 - physics, plain numpy/scipy: :mod:`fst_ros.track` (receptances, layout),
   :mod:`fst_ros.vehicle` (half vehicle, tables, online solver), :mod:`fst_ros.roughness`
   (rail roughness), :mod:`fst_ros.invert` (the force on the tunnel invert, insertion loss),
-  :mod:`fst_ros.timedomain` (independent finite-element check), with :mod:`fst_ros.paramset` and :mod:`fst_ros.outputs`;
+  :mod:`fst_ros.design` (design sweeps over track parameters: DMF, invert force, insertion
+  loss), :mod:`fst_ros.timedomain` (independent finite-element check), with
+  :mod:`fst_ros.paramset` and :mod:`fst_ros.outputs`;
 - messages and storage, no rclpy: :mod:`fst_ros.msgs` (topic table, CDR codec),
   :mod:`fst_ros.bag` (rosbag2 MCAP bags);
 - :mod:`fst_ros.predict` (the engine the node and the offline replay share) and
