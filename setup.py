@@ -44,6 +44,7 @@ setup(
             'fst-make-bags = fst_ros.cli.make_bags:main',
             'fst-replay = fst_ros.cli.replay:main',
             'fst-invert = fst_ros.cli.invert:main',
+            'fst-sweep = fst_ros.cli.sweep:main',
         ],
     },
 )

@@ -81,7 +81,8 @@ def point_job(track, vehicle, speed, *, spectrum=DEFAULT_SPECTRUM,
     -------
     tuple
         (track, vehicle, speed, spectrum, lambda_min, lambda_max, f_max, f_lo, n_mu, band_hz)
-        of plain values: ``f_max`` math.inf for no limit, ``band_hz`` NaN for none.
+        of plain values (no NaN, so equal jobs compare equal): ``f_max`` math.inf for no
+        limit, ``band_hz`` 0.0 for none.
     """
     if not isinstance(track, TrackParams):
         raise TypeError(f'track must be TrackParams, got {type(track).__name__}')
@@ -90,7 +91,7 @@ def point_job(track, vehicle, speed, *, spectrum=DEFAULT_SPECTRUM,
                         f'{type(vehicle).__name__}')
     return (track, vehicle, float(speed), str(spectrum), float(lambda_min), float(lambda_max),
             math.inf if f_max is None else float(f_max), float(f_lo), int(n_mu),
-            math.nan if band_hz is None else float(band_hz))
+            0.0 if band_hz is None else float(band_hz))
 
 
 def overall_level(levels):
@@ -103,8 +104,9 @@ def overall_level(levels):
 
 
 def band_index(centres, band_hz):
-    """Index of the band of ``centres`` (Hz) within BAND_TOLERANCE of ``band_hz``, or None."""
-    if not math.isfinite(band_hz):
+    """Index of the band of ``centres`` (Hz) within BAND_TOLERANCE of ``band_hz``, or None
+    (also for ``band_hz`` 0, NaN or None: no band)."""
+    if band_hz is None or not (math.isfinite(band_hz) and band_hz > 0):
         return None
     centres = np.asarray(centres, dtype=float)
     if centres.size == 0:
