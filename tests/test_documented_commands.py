@@ -264,6 +264,8 @@ HS_REPLAY = ('fst-replay bags/high_speed_run --out out/hs --layout '
 PRECOMPUTE_TABLE = 'fst-precompute [--out FILE] [--max-kmh 120] [--S auto] [--tol 1e-4]'
 MAKE_BAGS = 'fst-make-bags --out bags'
 DMF_TRAIN = 'fst-dmf --train [FILE] --out DIR [--periods-at 40,80,120]'
+SWEEP = ('fst-sweep --grid L=5,6 --grid k2=25e6,50e6 --speed 60 --lambda-min 0.4 --lambda-max 2 '
+         '--band 20 --out DIR')
 PRECOMPUTE_TRAIN = ('fst-precompute --train [FILE] [--out FILE] [--max-kmh 120] [--S auto] '
                     '[--tol 1e-4]')
 
@@ -326,6 +328,9 @@ REGISTRY = {
     ('fst-invert --train --speed 60 --n-mu 2 --lambda-min 0.4 --lambda-max 2 --f-max 100 '
      '--no-slab-history --out DIR'): Elsewhere('tests/cli/test_invert_cli.py::test_documented_car_run',
                              'the car at a reduced resolution'),
+    SWEEP: Elsewhere('tests/cli/test_sweep_cli.py::test_documented_run',
+                     'a 2 x 2 grid at 60 km/h (about 6 s on one core); pins the README table'),
+    'fst-sweep': Mention('`fst-sweep` in a sentence; its command line is an entry'),
     'fst-timedomain': Mention('`fst-timedomain` in a sentence (its slab_forces.csv); its '
                               'command line is an entry'),
     'fst-invert': Mention('`fst-invert` in a sentence (the README\'s section title is the '
@@ -1101,6 +1106,9 @@ BAD_INPUT = [
 
     ('fst-invert', ['--speed', '-40', '--out', '{tmp}/i'], r'--speed .*-40', []),
     ('fst-invert', ['--spectrum', 'iso9999', '--out', '{tmp}/i'], 'known: iso3095', []),
+    ('fst-sweep', ['--grid', 'k3=1,2', '--out', '{tmp}/s'], "unknown parameter 'k3'", []),
+    ('fst-sweep', ['--grid', 'k2=25e6,50e6', '--speed', '60', '--out', '{tmp}/not_a_dir/sub'],
+     NOT_A_DIR, []),
     ('fst-bag', ['recover', '{tmp}/missing_bag'], 'missing_bag', []),
     ('fst-replay', ['{tmp}/missing_bag', '--out', '{tmp}/out'], 'missing_bag', []),
     ('fst-replay', ['{bag}', '--out', '{tmp}/out', '-p', 'table_max_speed_kmh:=fast'],

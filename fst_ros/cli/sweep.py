@@ -1,4 +1,4 @@
-"""``fst-sweep``: a design study: DMF, invert-force level and insertion loss over a grid of designs.
+"""``fst-sweep``: a design study: DMF, invert-force level and insertion loss over designs.
 
 For a grid over track parameters (``--grid NAME=v1,v2,...`` or ``NAME=start:stop:n``,
 repeatable, NAME one of L, k2, m2, EI2, k1, c2 in SI units: m, N/m^2, kg/m, N*m^2, N/m^2,
@@ -25,7 +25,7 @@ Writes to ``--out`` (default ``out/sweep``):
   wheelsets), dmf_max, dmf_min, loss_of_contact (0/1), invert_level_dB,
   invert_level_continuous_dB, invert_level_direct_dB, il_dB, il_continuous_dB, with
   ``--band`` band_Hz, band_il_dB, band_il_continuous_dB, and S, truncation (of the smooth-rail
-  solution); a non-finite value is blank;
+  solution); floats to 12 significant digits, a non-finite value blank;
 - heat maps, per metric (``dmf_max``, ``invert_level``, ``il``) and vehicle
   ``<metric>_<vehicle>.png`` with one panel per speed: one swept parameter, the metric
   against it; two, a heat map over both (first parameter across, second up); more than two,
@@ -122,6 +122,8 @@ def load_vehicles(names):
             out.append((name, cls.from_yaml(path), str(path)))
             continue
         path = Path(name)
+        if not path.is_file():
+            raise ParameterError(f'--vehicle {name}: neither half, car nor an existing file')
         doc = read_yaml(path, 'vehicle')
         if isinstance(doc, dict) and 'train' in doc:
             params = TrainParams.from_yaml(path)
@@ -200,7 +202,7 @@ def tasks(study, opts):
     return keys, jobs
 
 
-def _cell(value, fmt='.9g'):
+def _cell(value, fmt='.12g'):
     value = float(value)
     return f'{value:{fmt}}' if math.isfinite(value) else ''
 
@@ -227,8 +229,8 @@ def write_table(out, study, keys, results, band):
                     + [study['vehicles'][iv][0], f'{kmh:g}'] + dmf
                     + [_cell(r['dmf_max']), _cell(float(np.min(r['dmf_min']))),
                        str(int(np.any(r['loss_of_contact'])))]
-                    + [_cell(r[c], '.6f') for c in LEVEL_COLUMNS]
-                    + ([_cell(r[c], '.6f') for c in BAND_COLUMNS] if band else [])
+                    + [_cell(r[c]) for c in LEVEL_COLUMNS]
+                    + ([_cell(r[c]) for c in BAND_COLUMNS] if band else [])
                     + [str(r['S']), _cell(r['truncation'], '.3g')])
     write_csv(out / 'sweep.csv', header, rows)
     return 'sweep.csv'
@@ -293,7 +295,8 @@ def run(study, opts, out):
                    lambda_m=[opts.lambda_min, opts.lambda_max], f_max_Hz=opts.f_max,
                    f_lo_Hz=opts.f_lo, n_mu=opts.n_mu, band_Hz=opts.band,
                    n_designs=len(study['tracks']), n_tasks=len(jobs),
-                   workers=opts.workers or default_workers(), best=best_designs(study, keys, results),
+                   workers=opts.workers or default_workers(),
+                   best=best_designs(study, keys, results),
                    task_time_s=float(sum(r['time_s'] for r in results)),
                    time_s=time.perf_counter() - t0, files=written)
     return summary, written

@@ -43,7 +43,7 @@ def _num(text):
 
 def _readme_section():
     text = (REPO / 'README.md').read_text()
-    return text.split('### `fst-invert`', 1)[1].split('## The ROS 2 node', 1)[0]
+    return text.split('### `fst-invert`', 1)[1].split('\n## ', 1)[0]     # to the next section
 
 
 def _png(path):
