@@ -34,8 +34,7 @@ def safe_label(label):
 
 
 def _axis_label(name):
-    unit = PARAMETERS[name][0]
-    return f'{name} ({PARAMETERS[name][1]}), {unit}'
+    return f'{name}, {PARAMETERS[name][0]}'
 
 
 def _colour_label(metric):
@@ -60,10 +59,11 @@ def _best(Z, better):
 def _panels(plt, n, title):
     ncols = min(3, n)
     nrows = math.ceil(n / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 4.2 * nrows), squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(6.5, 5.2 * ncols), 4.4 * nrows),
+                             squeeze=False)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
-    fig.suptitle(title)
+    fig.suptitle(title, fontsize=10)
     return fig, axes.ravel()[:n]
 
 
@@ -71,7 +71,11 @@ def _line_panel(ax, name, values, y, metric, kmh):
     better = METRICS[metric][2]
     ax.plot(values, y, '-o', ms=4)
     if min(values) > 0 and max(values) / min(values) >= 10:
+        from matplotlib.ticker import NullFormatter
         ax.set_xscale('log')
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    if len(values) <= 12:
+        ax.set_xticks(values, [f'{v:g}' for v in values], fontsize=8)
     b = _best(y, better)
     if b is not None:
         i = b[0]
@@ -125,7 +129,7 @@ def figures(out, study, keys, results):
                                     dtype=float).reshape(shape) for kmh in study['speeds']}
             stem = f'{STEMS[metric]}_{safe_label(vlabel)}'
             better = 'lowest' if METRICS[metric][2] == 'min' else 'highest'
-            title = f'{METRICS[metric][0]}: {vlabel} (best = {better}, marked *)'
+            title = f'{METRICS[metric][0]}: {vlabel}\n(best = {better}, marked *)'
             if len(names) == 1:
                 fig, axes = _panels(plt, len(study['speeds']), title)
                 for ax, kmh in zip(axes, study['speeds']):
@@ -137,7 +141,7 @@ def figures(out, study, keys, results):
             for ci, combo in enumerate(combos):
                 fixed = ', '.join(f'{n} = {grid[n][k]:g}' for n, k in zip(names[2:], combo))
                 fig, axes = _panels(plt, len(study['speeds']),
-                                    title + (f' ({fixed})' if fixed else ''))
+                                    title + (f'; {fixed}' if fixed else ''))
                 for ax, kmh in zip(axes, study['speeds']):
                     Z = values[kmh][(slice(None), slice(None)) + tuple(combo)]
                     _heat_panel(fig, ax, names, grid, Z, metric, kmh)
