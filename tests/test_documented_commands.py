@@ -331,6 +331,16 @@ REGISTRY = {
     SWEEP: Elsewhere('tests/cli/test_sweep_cli.py::test_documented_run',
                      'a 2 x 2 grid at 60 km/h (about 6 s on one core); pins the README table'),
     'fst-sweep': Mention('`fst-sweep` in a sentence; its command line is an entry'),
+    'fst-dmf': Mention('`fst-dmf` in a sentence (the scale-out options); its command lines '
+                       'are entries'),
+    ('fst-precompute --roughness --table-speeds 20,40,60 --n-mu 4 --lambda-min 0.5 --f-max 60 '
+     '--cluster local --workers 2 --out FILE'): Elsewhere(
+        'tests/compute/test_compute_cli.py::test_documented_roughness_table_on_a_local_cluster',
+        'starts a 2-worker Dask LocalCluster; the table equals the serial build bit for bit'),
+    ('fst-sweep --grid L=5,6 --grid k2=25e6,50e6 --speed 60 --lambda-min 0.4 --lambda-max 2 '
+     '--scheduler tcp://HOST:8786 --out DIR'): Elsewhere(
+        'tests/compute/test_compute_cli.py::test_documented_sweep_on_a_scheduler',
+        'HOST:8786 is the scheduler of a LocalCluster the test starts'),
     'fst-timedomain': Mention('`fst-timedomain` in a sentence (its slab_forces.csv); its '
                               'command line is an entry'),
     'fst-invert': Mention('`fst-invert` in a sentence (the README\'s section title is the '
@@ -1107,6 +1117,10 @@ BAD_INPUT = [
     ('fst-invert', ['--speed', '-40', '--out', '{tmp}/i'], r'--speed .*-40', []),
     ('fst-invert', ['--spectrum', 'iso9999', '--out', '{tmp}/i'], 'known: iso3095', []),
     ('fst-sweep', ['--grid', 'k3=1,2', '--out', '{tmp}/s'], "unknown parameter 'k3'", []),
+    ('fst-sweep', ['--scheduler', 'tcp://127.0.0.1:1', '--connect-timeout', '1', '--out',
+                   '{tmp}/s'], 'cannot reach the Dask scheduler at tcp://127.0.0.1:1 within 1 s',
+     []),
+    ('fst-precompute', ['--roughness', '--n-mu', '0'], r'--n-mu must be in 1\.\.256', []),
     ('fst-sweep', ['--grid', 'k2=25e6,50e6', '--speed', '60', '--out', '{tmp}/not_a_dir/sub'],
      NOT_A_DIR, []),
     ('fst-bag', ['recover', '{tmp}/missing_bag'], 'missing_bag', []),

@@ -23,6 +23,10 @@ Per speed (``<v>`` = e.g. ``80kmh``), wheelset j = 1 the front one:
   speed and wheelset the rms roughness force, max/min total force, DMF (over the static load),
   loss of contact, the band kept (m and Hz), the number of lines and the computing time.
   A directory without ``summary.json`` holds an unfinished run (an old one is removed first).
+
+With ``--speed-profile`` the tables it builds run on ``--workers`` local processes,
+``--scheduler ADDRESS`` or ``--cluster local``, with shards (:mod:`fst_ros.cli.compute_options`);
+those options are refused without it (the constant-speed runs build no table).
 """
 from __future__ import annotations
 

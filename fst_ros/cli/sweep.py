@@ -5,8 +5,9 @@ repeatable, NAME one of L, k2, m2, EI2, k1, c2 in SI units: m, N/m^2, kg/m, N*m^
 N*s/m^2; the others from ``--track``, default the reference), every vehicle
 (``--vehicle half|car|FILE``, repeatable, default the reference half vehicle) and every
 ``--speed`` (km/h, default 40, 60 and 80), one task per design x vehicle x speed
-(:func:`fst_ros.design.point.evaluate_point`, distributed over ``--workers`` processes by
-:func:`fst_ros.track.sweep.parallel_map`) gives
+(:func:`fst_ros.design.point.evaluate_point`, run by :func:`fst_ros.track.sweep.parallel_map`
+on ``--workers`` local processes, ``--scheduler ADDRESS`` or ``--cluster local``, each finished
+point a shard that a restarted sweep reads back: :mod:`fst_ros.cli.compute_options`) gives
 
 - the DMF of every wheelset: max over one slab period of its contact force / its static
   load, smooth rail (static loads + slab joints);
@@ -48,7 +49,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fst_ros.cli.compute_options import (add_compute_options, check_compute_options,
+                                         compute_session)
 from fst_ros.cli.invert import DEFAULT_SPEEDS, DEFAULT_SPECTRUM
+from fst_ros.compute import ComputeError
 from fst_ros.cli.roughness import check_speeds
 from fst_ros.cli.sweep_figures import figures
 from fst_ros.design.grid import PARAMETERS, designs, grid_points, parse_grid
@@ -59,7 +63,7 @@ from fst_ros.paramset import ParameterError, config_path, read_yaml
 from fst_ros.roughness.response import DEFAULT_LAMBDA_MAX, DEFAULT_LAMBDA_MIN
 from fst_ros.roughness.spectra import STANDARD_SPECTRA, spectrum
 from fst_ros.track.params import TrackParams
-from fst_ros.track.sweep import default_workers, parallel_map
+from fst_ros.track.sweep import parallel_map
 from fst_ros.vehicle.params import TrainParams, VehicleParams
 
 PROG = 'fst-sweep'
@@ -105,10 +109,9 @@ def build_parser():
                    help=f'roughness lines per slab wavenumber 2 pi / L [{DEFAULT_N_MU}]')
     p.add_argument('--band', type=float, metavar='HZ',
                    help='also the insertion loss of this third-octave band (its centre, Hz)')
-    p.add_argument('--workers', type=int, metavar='N',
-                   help='worker processes [all CPUs; 1: in this process]')
     p.add_argument('--out', default='out/sweep', help='output directory [out/sweep]')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    add_compute_options(p)
     return p
 
 
@@ -168,8 +171,7 @@ def prepare(opts):
                          f'{opts.lambda_max:g} m')
     if not 1 <= opts.n_mu <= 256:
         raise ValueError(f'--n-mu must be in 1..256, got {opts.n_mu}')
-    if opts.workers is not None and opts.workers < 1:
-        raise ValueError(f'--workers must be >= 1, got {opts.workers}')
+    check_compute_options(opts)
     if opts.band is not None:
         n = _band_number(opts.band, opts.f_lo)
         for kmh in speeds:
@@ -274,8 +276,9 @@ def summary_text(summary):
     return '\n'.join(lines) + '\n'
 
 
-def run(study, opts, out):
-    """Compute and write everything; returns (summary, written files)."""
+def run(study, opts, out, ctx):
+    """Compute and write everything in the compute context ``ctx``; returns (summary,
+    written files)."""
     t0 = time.perf_counter()
     keys, jobs = tasks(study, opts)
     bar = progress_bar(len(jobs), 'design points', opts.no_progress)
@@ -295,7 +298,8 @@ def run(study, opts, out):
                    lambda_m=[opts.lambda_min, opts.lambda_max], f_max_Hz=opts.f_max,
                    f_lo_Hz=opts.f_lo, n_mu=opts.n_mu, band_Hz=opts.band,
                    n_designs=len(study['tracks']), n_tasks=len(jobs),
-                   workers=opts.workers or default_workers(),
+                   backend=ctx.backend.describe(), workers=ctx.backend.workers,
+                   tasks_computed=ctx.stats.computed, tasks_from_shards=ctx.stats.from_shards,
                    best=best_designs(study, keys, results),
                    task_time_s=float(sum(r['time_s'] for r in results)),
                    time_s=time.perf_counter() - t0, files=written)
@@ -320,7 +324,13 @@ def main(argv=None):
         print(f'{PROG}: {msg}', file=sys.stderr)
         return 2
     try:
-        summary, written = run(study, opts, out)
+        session = compute_session(opts, prog=PROG)
+    except (ValueError, ComputeError) as exc:
+        print(f'{PROG}: {exc}', file=sys.stderr)
+        return 2
+    try:
+        with session as ctx:
+            summary, written = run(study, opts, out, ctx)
     except KeyboardInterrupt:
         print(f'{PROG}: interrupted; {out} holds an unfinished run (no summary.json)',
               file=sys.stderr)

@@ -39,6 +39,11 @@ CONNECT_TIMEOUT = 10.0
 _LIMITED = [False]
 
 
+def _worker_digest():
+    from fst_ros.compute.shards import code_digest
+    return code_digest()
+
+
 class ComputeError(RuntimeError):
     """A backend that cannot be used (no Dask, an unreachable scheduler, a bad option)."""
 
@@ -170,7 +175,26 @@ class DaskBackend:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ComputeError(f'cannot reach the Dask scheduler at {where} within '
                                f'{timeout:g} s: {first}') from None
+        self._check_workers()
         self.executor = self.client.get_executor(pure=False)
+
+    def _check_workers(self):
+        """ComputeError unless every connected worker imports fst_ros and runs this code
+        (:func:`fst_ros.compute.shards.code_digest`): other code would give other bits."""
+        from fst_ros.compute.shards import code_digest
+        try:
+            theirs = self.client.run(_worker_digest)
+        except Exception as exc:   # noqa: BLE001 - whatever the workers raised, one line
+            self.close()
+            raise ComputeError(f'the Dask workers cannot run fst_ros ({type(exc).__name__}: '
+                               f'{str(exc).splitlines()[0] if str(exc) else ""}); install '
+                               f'this fst_ros on them') from None
+        other = sorted(w for w, d in theirs.items() if d != code_digest())
+        if other:
+            self.close()
+            raise ComputeError(f'{len(other)} Dask worker(s) run other fst_ros code than this '
+                               f'process (first: {other[0]}); install the same version on '
+                               f'the workers')
 
     @property
     def workers(self):
@@ -197,7 +221,8 @@ class DaskBackend:
 
     def close(self):
         try:
-            self.executor.shutdown(wait=False)
+            if getattr(self, 'executor', None) is not None:
+                self.executor.shutdown(wait=False)
             self.client.close()
         finally:
             if self.cluster is not None:

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import contextvars
 import math
+import queue
 import time
-from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -194,40 +194,41 @@ def run_jobs(func, jobs, *, backend=None, store=None, progress=None, batch=None)
 
 
 def _distribute(func, jobs, todo, backend, batch, stats, finish):
-    """Submit the batches of ``todo``, record them as they return, resubmit after a broken
-    pool (at most MAX_RESTARTS restarts)."""
+    """Submit the batches of ``todo`` and record them as they return (a queue fed by the
+    futures' callbacks: constant work per task); after a broken pool, once all its tasks are
+    in, restart it and resubmit the unfinished ones (at most MAX_RESTARTS restarts)."""
     size = batch or batch_size(len(todo), backend.workers)
-    queue = [todo[a:a + size] for a in range(0, len(todo), size)]
-    pending = {}
+    returned = queue.SimpleQueue()
+    pending, lost = {}, []
+
+    def submit(b):
+        f = backend.submit(run_batch, func, [jobs[i] for i in b])
+        pending[f] = b
+        stats.tasks += 1
+        f.add_done_callback(returned.put)
     try:
-        while queue or pending:
-            for b in queue:
-                pending[backend.submit(run_batch, func, [jobs[i] for i in b])] = b
-                stats.tasks += 1
-            queue = []
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            broken = False
-            for f in finished:
-                b = pending.pop(f)
-                try:
-                    values = f.result()
-                except BrokenProcessPool:
-                    broken = True
-                    queue.append(b)
-                    continue
+        for a in range(0, len(todo), size):
+            submit(todo[a:a + size])
+        while pending:
+            try:
+                f = returned.get(timeout=0.5)      # a timeout keeps Ctrl-C responsive
+            except queue.Empty:
+                continue
+            b = pending.pop(f)
+            try:
+                values = f.result()
+            except BrokenProcessPool:
+                lost.append(b)
+            else:
                 finish(b, values)
-            if broken:
-                # every task of a broken pool fails: collect what finished, resubmit the rest
-                for f in list(pending):
-                    b = pending.pop(f)
-                    try:
-                        finish(b, f.result())
-                    except BrokenProcessPool:
-                        queue.append(b)
+            if lost and not pending:        # every task of the broken pool is in
                 if stats.restarts >= MAX_RESTARTS:
                     raise RuntimeError(_died_message(backend))
                 stats.restarts += 1
                 backend.restart()
+                for b in lost:
+                    submit(b)
+                lost = []
     finally:
         for f in pending:
             f.cancel()

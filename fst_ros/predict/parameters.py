@@ -53,7 +53,9 @@ _SPEC = [
     ('table_harmonics', '-', 'harmonics S of the table; 0 = chosen for table_tolerance', 0, 64),
     ('table_tolerance', '-', 'contact-force truncation tolerance, fraction of (M1+M2) g',
      1e-9, 0.1),
-    ('table_workers', '-', 'processes used to build the table; 0 = all CPUs', 0, 256),
+    ('table_workers', '-', 'processes of the local pool that builds missing tables; 0 = all '
+     'CPUs. On a Dask cluster: prebuild them with fst-precompute --scheduler ADDRESS (with '
+     '--train, --roughness) into the cache, where the node finds them', 0, 256),
     ('speed_tol_mps', 'm/s', 're-solve the coupling when the speed moved more than this',
      0.0, 10.0),
     ('quasi_steady_tol', '-', 'flag predictions whose estimated quasi-steady error (fraction '

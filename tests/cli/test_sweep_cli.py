@@ -80,15 +80,28 @@ def test_documented_run(tmp_path):
     assert 'best il_dB (max)' in (out / 'summary.txt').read_text()
 
 
-def test_workers_1_and_2_give_the_same_csv(tmp_path):
+def test_every_backend_gives_the_same_csv_and_a_rerun_reads_the_shards(tmp_path):
+    """In this process, a 2-worker local pool and a 2-worker Dask LocalCluster (no shards):
+    the same sweep.csv, byte for byte; a second run with shards computes nothing."""
     argv = ['--grid', 'k2=25e6,50e6'] + CHEAP
     texts = []
-    for workers in ('1', '2'):
-        out = tmp_path / f'w{workers}'
-        assert cli.main(argv + ['--workers', workers, '--out', str(out)]) == 0
+    for name, flags in (('serial', ['--workers', '1']), ('pool', ['--workers', '2']),
+                        ('dask', ['--cluster', 'local', '--workers', '2'])):
+        out = tmp_path / name
+        assert cli.main(argv + flags + ['--no-shards', '--out', str(out)]) == 0
         texts.append((out / 'sweep.csv').read_text())
-        assert json.loads((out / 'summary.json').read_text())['workers'] == int(workers)
-    assert texts[0] == texts[1]
+        summary = json.loads((out / 'summary.json').read_text())
+        assert summary['workers'] == int(flags[-1]) and summary['tasks_computed'] == 2
+    assert texts[0] == texts[1] == texts[2]
+    shards = tmp_path / 'shards'
+    for k, computed in enumerate((2, 0)):
+        out = tmp_path / f'shards{k}'
+        assert cli.main(argv + ['--workers', '2', '--shards', str(shards), '--out',
+                                str(out)]) == 0
+        summary = json.loads((out / 'summary.json').read_text())
+        assert summary['tasks_computed'] == computed and \
+            summary['tasks_from_shards'] == 2 - computed
+        assert (out / 'sweep.csv').read_text() == texts[0]
 
 
 def test_vehicles_and_one_parameter(tmp_path):

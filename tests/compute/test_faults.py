@@ -147,3 +147,21 @@ def test_dask_missing_is_a_clear_error(monkeypatch):
 def test_a_malformed_address_is_one_line():
     with pytest.raises(ComputeError, match='cannot reach the Dask scheduler at nonsense'):
         DaskBackend('nonsense://nowhere', timeout=2)
+
+
+def _other_code():
+    from fst_ros.compute import shards
+    shards.code_digest = lambda: 'other'
+
+
+@pytest.mark.slow
+def test_workers_running_other_code_are_refused():
+    """A worker whose fst_ros differs (another version, edited sources) would compute other
+    bits into the same shards: refused at connection."""
+    from distributed import Client, LocalCluster
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        DaskBackend(cluster.scheduler_address).close()            # the same code: accepted
+        client.run(_other_code)
+        with pytest.raises(ComputeError, match=r'1 Dask worker\(s\) run other fst_ros code'):
+            DaskBackend(cluster.scheduler_address)
