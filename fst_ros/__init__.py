@@ -7,7 +7,8 @@ Layers, each importing only those below it (asserted by ``tests/test_layering.py
   (rail roughness), :mod:`fst_ros.invert` (the force on the tunnel invert, insertion loss),
   :mod:`fst_ros.design` (design sweeps over track parameters: DMF, invert force, insertion
   loss), :mod:`fst_ros.timedomain` (independent finite-element check), with
-  :mod:`fst_ros.paramset` and :mod:`fst_ros.outputs`;
+  :mod:`fst_ros.compute` (the executor seam of every heavy build: local pool or Dask,
+  resumable shards), :mod:`fst_ros.paramset` and :mod:`fst_ros.outputs`;
 - messages and storage, no rclpy: :mod:`fst_ros.msgs` (topic table, CDR codec),
   :mod:`fst_ros.bag` (rosbag2 MCAP bags);
 - :mod:`fst_ros.predict` (the engine the node and the offline replay share) and

@@ -24,6 +24,28 @@ def out_dir(path):
     return path
 
 
+SUMMARY_FILES = ('summary.json', 'summary.txt')
+
+
+def run_dir(path):
+    """The output directory of a run (:func:`out_dir`) with an earlier run's summary removed:
+    a directory without ``summary.json`` holds an unfinished run. ValueError (one line) when
+    ``path`` is a file."""
+    if Path(path).is_file():
+        raise ValueError(f'--out {path}: is a file, not a directory')
+    out = out_dir(path)
+    for name in SUMMARY_FILES:
+        (out / name).unlink(missing_ok=True)
+    return out
+
+
+def write_summary(out, summary, text):
+    """Write ``summary.txt`` (``text``) and ``summary.json`` (``summary``), last of a run."""
+    import json
+    (out / 'summary.txt').write_text(text)
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2))
+
+
 def write_csv(path, header, rows, digits=9):
     """Write rows (iterables of numbers/strings) under a header line; returns the path.
 

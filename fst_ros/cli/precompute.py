@@ -77,12 +77,7 @@ def main(args=None):
                   file=sys.stderr)
             return 2
     try:
-        if opts.train is not None and opts.vehicle is not None:
-            raise ValueError('--vehicle is for the half vehicle, not with --train')
-        track, vehicle = load_track_vehicle(opts.track, opts.vehicle)
-        if opts.train is not None:
-            vehicle = TrainParams.from_yaml(opts.train) if opts.train else \
-                TrainParams.reference()
+        track, vehicle = _track_vehicle(opts)
         if not (opts.max_kmh > 0 and opts.step_kmh > 0 and
                 math.isfinite(opts.max_kmh + opts.step_kmh)):
             raise ValueError(f'--max-kmh and --step-kmh must be positive and finite, got '
@@ -111,6 +106,16 @@ def main(args=None):
     return _build(opts, 'H(v)', 'speed', lambda progress, log: build(
         track, vehicle, speeds, S=opts.S, tol=opts.tol, path=path, workers=opts.workers,
         progress=progress, log=log))
+
+
+def _track_vehicle(opts):
+    """(track, half vehicle or --train's train) of the options; ValueError/ParameterError."""
+    if opts.train is not None and opts.vehicle is not None:
+        raise ValueError('--vehicle is for the half vehicle, not with --train')
+    track, vehicle = load_track_vehicle(opts.track, opts.vehicle)
+    if opts.train is not None:
+        vehicle = TrainParams.from_yaml(opts.train) if opts.train else TrainParams.reference()
+    return track, vehicle
 
 
 def _build(opts, desc, unit, build):
@@ -144,12 +149,7 @@ def _roughness(opts):
     from fst_ros.roughness import table as rt
     from fst_ros.vehicle.train import VehicleModel
     try:
-        if opts.train is not None and opts.vehicle is not None:
-            raise ValueError('--vehicle is for the half vehicle, not with --train')
-        track, vehicle = load_track_vehicle(opts.track, opts.vehicle)
-        if opts.train is not None:
-            vehicle = TrainParams.from_yaml(opts.train) if opts.train else \
-                TrainParams.reference()
+        track, vehicle = _track_vehicle(opts)
         offsets = VehicleModel.from_params(vehicle).offsets
         kmh = rt.DEFAULT_SPEEDS_KMH if opts.table_speeds is None else \
             parse_table_speeds(opts.table_speeds)

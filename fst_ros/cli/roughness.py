@@ -31,15 +31,13 @@ those options are refused without it (the constant-speed runs build no table).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-from fst_ros.outputs import out_dir, write_csv
+from fst_ros.outputs import run_dir, write_csv, write_summary
 from fst_ros.cli.roughness_figures import bands as _bands
 from fst_ros.cli.roughness_figures import position_figure, spectra_figure
 from fst_ros.cli.compute_options import add_compute_options, compute_session
@@ -474,8 +472,7 @@ def main_speed_profile(case, opts, out, t_start):
                    band_note=case['band_note'], f_max_Hz=case['f_max'],
                    joint_m=case['joint'], n_slabs=case['n_slabs'], n_mu=None, speeds=[],
                    speed_profile=entry, time_s=time.perf_counter() - t_start)
-    (out / 'summary.txt').write_text(summary_text(summary))
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary, summary_text(summary))
     lost = [w['wheelset'] for w in entry['wheelsets'] if w['loss_of_contact']]
     if lost:
         print(f'{PROG}: warning: loss of contact, wheelset(s) {", ".join(map(str, lost))} '
@@ -505,12 +502,7 @@ def main(argv=None):
         return 2
     try:
         case = prepare(opts)
-        out = opts.out
-        if Path(out).is_file():
-            raise ValueError(f'--out {out}: is a file, not a directory')
-        out = out_dir(out)
-        for name in ('summary.json', 'summary.txt'):     # an old run no longer looks done
-            (out / name).unlink(missing_ok=True)
+        out = run_dir(opts.out)                 # an old run no longer looks done
     except (ValueError, OSError) as exc:        # ParameterError, ProfileError are ValueErrors
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 2
@@ -541,8 +533,7 @@ def main(argv=None):
                    f_max_Hz=case['f_max'], joint_m=case['joint'], n_slabs=case['n_slabs'],
                    n_mu=case['n_mu'], speeds=[speed_summary(case, r) for r in runs],
                    time_s=time.perf_counter() - t_start)
-    (out / 'summary.txt').write_text(summary_text(summary))
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary, summary_text(summary))
     for e in summary['speeds']:
         print(f'{e["speed_kmh"]:g} km/h: rms roughness force '
               + ', '.join(f'{w["rms_force_N"]:.1f}' for w in e['wheelsets'])

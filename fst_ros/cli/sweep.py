@@ -41,7 +41,6 @@ Writes to ``--out`` (default ``out/sweep``):
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -58,7 +57,7 @@ from fst_ros.cli.sweep_figures import figures
 from fst_ros.design.grid import PARAMETERS, designs, grid_points, parse_grid
 from fst_ros.design.point import METRICS, evaluate_point, point_job
 from fst_ros.invert.spectrum import DEFAULT_F_LO, DEFAULT_N_MU
-from fst_ros.outputs import out_dir, progress_bar, write_csv
+from fst_ros.outputs import progress_bar, run_dir, write_csv, write_summary
 from fst_ros.paramset import ParameterError, config_path, read_yaml
 from fst_ros.roughness.response import DEFAULT_LAMBDA_MAX, DEFAULT_LAMBDA_MIN
 from fst_ros.roughness.spectra import STANDARD_SPECTRA, spectrum
@@ -314,11 +313,7 @@ def main(argv=None):
         return exc.code
     try:
         study = prepare(opts)
-        if Path(opts.out).is_file():
-            raise ValueError(f'--out {opts.out}: is a file, not a directory')
-        out = out_dir(opts.out)
-        for name in ('summary.json', 'summary.txt'):
-            (out / name).unlink(missing_ok=True)
+        out = run_dir(opts.out)
     except (ValueError, KeyError, OSError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f'{PROG}: {msg}', file=sys.stderr)
@@ -335,8 +330,7 @@ def main(argv=None):
         print(f'{PROG}: interrupted; {out} holds an unfinished run (no summary.json)',
               file=sys.stderr)
         return 130
-    (out / 'summary.txt').write_text(summary_text(summary))
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary, summary_text(summary))
     print(summary_text(summary), end='')
     print(f'wrote {out}/: {len(written) + 2} files (summary.json, summary.txt, '
           f'{", ".join(written)})')
