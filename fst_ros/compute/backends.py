@@ -39,6 +39,15 @@ CONNECT_TIMEOUT = 10.0
 _LIMITED = [False]
 
 
+def _restore_environ(saved):
+    """Make ``os.environ`` equal to ``saved`` again (added variables removed)."""
+    for key in set(os.environ) - set(saved):
+        del os.environ[key]
+    for key, value in saved.items():
+        if os.environ.get(key) != value:
+            os.environ[key] = value
+
+
 def _worker_digest():
     from fst_ros.compute.shards import code_digest
     return code_digest()
@@ -158,6 +167,11 @@ class DaskBackend:
     def __init__(self, address=None, *, local_workers=None, timeout=CONNECT_TIMEOUT):
         distributed = _import_distributed()
         self.address, self.cluster = address, None
+        # a LocalCluster's nannies write their workers' variables (OMP_NUM_THREADS=1,
+        # OPENBLAS_NUM_THREADS=1, PYTHONHASHSEED, MALLOC_TRIM_THRESHOLD_) into this process's
+        # environment at every spawn: every later subprocess would inherit them (and compute
+        # other bits than this process); restored after the start and at close()
+        self._environ = dict(os.environ)
         quiet = logging.ERROR
         try:
             if address is None:
@@ -171,10 +185,12 @@ class DaskBackend:
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
             if self.cluster is not None:
                 self.cluster.close()
+            _restore_environ(self._environ)
             where = address or 'a new LocalCluster'
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ComputeError(f'cannot reach the Dask scheduler at {where} within '
                                f'{timeout:g} s: {first}') from None
+        _restore_environ(self._environ)
         self._check_workers()
         self.executor = self.client.get_executor(pure=False)
 
@@ -227,4 +243,5 @@ class DaskBackend:
         finally:
             if self.cluster is not None:
                 self.cluster.close()
+            _restore_environ(self._environ)
 

@@ -165,3 +165,16 @@ def test_workers_running_other_code_are_refused():
         client.run(_other_code)
         with pytest.raises(ComputeError, match=r'1 Dask worker\(s\) run other fst_ros code'):
             DaskBackend(cluster.scheduler_address)
+
+
+def test_a_local_cluster_leaves_this_process_environment_as_it_was():
+    """Its nannies write OMP_NUM_THREADS=1, OPENBLAS_NUM_THREADS=1, PYTHONHASHSEED, ... into
+    the caller's environment; a node or a replay started later would inherit them and compute
+    other bits than this process (seen: the live node against the offline replay)."""
+    before = dict(os.environ)
+    dask = DaskBackend(local_workers=1)
+    try:
+        assert dict(os.environ) == before
+    finally:
+        dask.close()
+    assert dict(os.environ) == before
