@@ -248,3 +248,16 @@ def write_rough_layout(directory, *, start=0.0, end=400.0, joint=3.0, x0=100.0, 
     layout.write_text(f'sections:\n  - {{name: R, start_m: {start}, end_m: {end}, joint_m: '
                       f'{joint}, roughness_file: rail_R.csv}}\n')
     return layout, (read_profile_csv(path) if csv is None else None)
+
+
+@pytest.fixture
+def restore_environment():
+    """Undo whatever the test wrote into os.environ: a Dask LocalCluster's nannies write their
+    workers' variables (OMP_NUM_THREADS=1, ...) into this process's environment, which later
+    tests' subprocesses would inherit (fst_ros.compute.backends.DaskBackend restores its own;
+    the tests that start clusters directly use this)."""
+    saved = dict(os.environ)
+    yield
+    for key in set(os.environ) - set(saved):
+        del os.environ[key]
+    os.environ.update(saved)

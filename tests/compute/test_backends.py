@@ -13,6 +13,8 @@ from fst_ros.track.sweep import parallel_map
 from fst_ros.vehicle.params import VehicleParams
 from fst_ros.vehicle.table import build_table, speed_grid
 
+pytestmark = pytest.mark.usefixtures('restore_environment')
+
 TRACK = TrackParams.reference()
 #: a small roughness table: 3 speeds x 4 mu (12 rows) and ~330 phase-modification jobs
 ROUGH = dict(speeds=np.array([20.0, 40.0, 60.0]) / 3.6, n_mu=4, band=2, lambda_min=0.5,

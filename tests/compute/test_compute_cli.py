@@ -15,6 +15,8 @@ from fst_ros.compute import SerialBackend, using
 from fst_ros.roughness.table import RoughnessTable, build_roughness_table
 from fst_ros.track.params import TrackParams
 
+pytestmark = pytest.mark.usefixtures('restore_environment')
+
 REPO = Path(__file__).resolve().parents[2]
 PRECOMPUTE = ('fst-precompute --roughness --table-speeds 20,40,60 --n-mu 4 --lambda-min 0.5 '
               '--f-max 60 --cluster local --workers 2 --out FILE')

@@ -18,6 +18,8 @@ from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import VehicleParams
 from fst_ros.vehicle.table import HarmonicTable, build_table, speed_grid
 
+pytestmark = pytest.mark.usefixtures('restore_environment')
+
 TRACK, VEHICLE = TrackParams.reference(), VehicleParams.reference()
 MAX_KMH, STEP_KMH, S = 120.0, 2.0, 6          # 61 speeds + midpoint checks: ~120 jobs
 
