@@ -9,6 +9,7 @@ distributed force q(x) integrated over a slab (24 Gauss points) against the slab
 smooth 1.0e-9, roughness part 2.0e-8 (both at the quadrature tolerance 1e-7).
 """
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +22,7 @@ from fst_ros.roughness.spectra import spectrum
 from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import TrainParams, VehicleParams
 
-from conftest import REPO
+REPO = Path(__file__).resolve().parents[2]
 
 V80 = 80 / 3.6
 ROUGH = HarmonicComponents(k=np.array([2 * math.pi / 0.8]), amplitude=np.array([1e-4]),
