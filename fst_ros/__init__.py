@@ -8,7 +8,8 @@ Layers, each importing only those below it (asserted by ``tests/test_layering.py
   :mod:`fst_ros.design` (design sweeps over track parameters: DMF, invert force, insertion
   loss), :mod:`fst_ros.timedomain` (independent finite-element check), with
   :mod:`fst_ros.compute` (the executor seam of every heavy build: local pool or Dask,
-  resumable shards), :mod:`fst_ros.paramset` and :mod:`fst_ros.outputs`;
+  resumable shards), :mod:`fst_ros.paramset`, :mod:`fst_ros.outputs` and
+  :mod:`fst_ros.blas` (one BLAS thread around the small dense products);
 - messages and storage, no rclpy: :mod:`fst_ros.msgs` (topic table, CDR codec),
   :mod:`fst_ros.bag` (rosbag2 MCAP bags);
 - :mod:`fst_ros.predict` (the engine the node and the offline replay share) and

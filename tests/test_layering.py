@@ -12,7 +12,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'fst_ros'
 RANK = {'track': 0, 'vehicle': 0, 'roughness': 0, 'timedomain': 0, 'paramset': 0, 'outputs': 0,
-        'hermite': 0, 'invert': 0, 'design': 0, 'compute': 0, '__init__': 0, 'msgs': 1,
+        'hermite': 0, 'blas': 0, 'invert': 0, 'design': 0, 'compute': 0, '__init__': 0, 'msgs': 1,
         'bag': 2, 'predict': 3, 'sim': 3, 'ros': 4, 'cli': 5}
 #: third-party roots that are ROS 2 client or message code (allowed only in fst_ros/ros/)
 ROS_ROOTS = {'rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'geometry_msgs', 'nav_msgs',

@@ -40,7 +40,7 @@ FORMAT = 1
 #: the sub-packages whose sources make up :func:`code_digest` (the physics the jobs run)
 PHYSICS = ('track', 'vehicle', 'roughness', 'invert', 'design', 'timedomain', 'compute')
 #: top-level modules of the physics layer also hashed
-PHYSICS_MODULES = ('hermite.py', 'paramset.py', '__init__.py')
+PHYSICS_MODULES = ('hermite.py', 'paramset.py', 'blas.py', '__init__.py')
 
 
 class ShardError(ValueError):

@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from fst_ros.invert.bearing import slab_force_density
 from fst_ros.invert.uniform import transmissibility
@@ -172,10 +171,9 @@ def passage_curve(track, speed, force, offsets, s0, ds, n_s, settings=None):
 def curve_job(job):
     """One grid speed in a worker: (curve values, total harmonics, rel error, nodes, ok)."""
     track, speed, force, offsets, s0, ds, n_s, settings = job
-    with threadpool_limits(limits=1):
-        c = passage_curve(track, speed, force, offsets, s0, ds, n_s, settings)
-        return (c.values, total_harmonics(track, speed, force), c.rel_error, c.n_nodes,
-                c.converged)
+    c = passage_curve(track, speed, force, offsets, s0, ds, n_s, settings)   # one BLAS thread
+    return (c.values, total_harmonics(track, speed, force), c.rel_error, c.n_nodes,
+            c.converged)
 
 
 __all__ = ['DEFAULT_RTOL', 'PassageCurve', 'curve_job', 'force_harmonics', 'passage_curve',

@@ -42,6 +42,7 @@ import math
 
 import numpy as np
 
+from fst_ros.blas import one_blas_thread
 from fst_ros.track.cross import cross_receptance
 from fst_ros.vehicle.train import VehicleModel
 from fst_ros.vehicle.train_coupling import block_matrix
@@ -130,6 +131,7 @@ def apply_block_diagonal(V, X):
     return np.einsum('pjk,kpx->jpx', V, Xr).reshape(X.shape)
 
 
+@one_blas_thread
 def solve_bloch(model, H, speed, L, mu, R):
     """Roughness-induced contact forces, rail and wheelset displacements at Bloch parameter mu.
 

@@ -37,8 +37,8 @@ from pathlib import Path
 
 import numpy as np
 from scipy.fft import next_fast_len
-from threadpoolctl import threadpool_limits
 
+from fst_ros.blas import one_blas_thread
 from fst_ros.roughness import response as rr
 from fst_ros.roughness.profile import RoughnessProfile
 from fst_ros.vehicle.grid import TableError, read_table_file, running_version, write_table_file
@@ -160,6 +160,10 @@ class SectionRoughness:
         return wv @ F, wv @ Y, dwv @ F
 
 
+# many small dense solves: a multi-threaded BLAS only oversubscribes shared cores (measured:
+# the car's section 78 s with the default threads, 3.3 s with one, 2 cores shared with another
+# job; :mod:`fst_ros.blas`)
+@one_blas_thread
 def build_section(track, train, profile, table, *, name='section', joint=0.0, speeds=None,
                   lambda_max=rr.DEFAULT_LAMBDA_MAX, progress=None):
     """Precompute a :class:`SectionRoughness` from a sampled profile and a roughness table.
@@ -362,12 +366,8 @@ def get_or_build_section(track, train, profile, table, *, name, joint, cache, sp
                 return sec
         except TableError as exc:
             log(f'rebuilding {path}: {exc}')
-    # many small dense solves: a multi-threaded BLAS only oversubscribes shared cores
-    # (measured: the car's section 78 s with the default threads, 3.3 s with one, 2 cores
-    # shared with another job)
-    with threadpool_limits(limits=1):
-        sec = build_section(track, train, profile, table, name=name, joint=joint,
-                            speeds=speeds, lambda_max=lambda_max, progress=progress)
+    sec = build_section(track, train, profile, table, name=name, joint=joint, speeds=speeds,
+                        lambda_max=lambda_max, progress=progress)
     sec.meta['section_key'] = key
     save_section(sec, path)
     log(f'built roughness section {name!r} in {sec.meta["build_seconds"]:.1f} s '

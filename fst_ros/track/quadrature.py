@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fst_ros.blas import one_blas_thread
+
 # QUADPACK qk15 abscissae (Kronrod) and weights; Gauss 7-point weights at the odd nodes.
 _XGK = np.array([0.991455371120812639206854697526329, 0.949107912342758524526189684047851,
                  0.864864423359769072789712788640926, 0.741531185599394439863864773280788,
@@ -81,6 +83,7 @@ def pointwise(func):
     return panel_sums
 
 
+@one_blas_thread
 def integrate_real_line(panel_func, xi_breaks, *, scale, tol, error_norm, max_nodes=200_000,
                         batch_panels=64, tail_panels=4, progress=None):
     """Integrate over the real line, adaptively, to ``sum(error_norm(err)) <= tol``.

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fst_ros.blas import one_blas_thread
 from fst_ros.track.cross import cross_receptance
 from fst_ros.vehicle.coupling import harmonic_frequencies
 from fst_ros.vehicle.train import VehicleModel
@@ -143,6 +144,7 @@ class TrainSolution:
                              self.residual, self.truncation_error)
 
 
+@one_blas_thread
 def solve_train(model, H, speed, L):
     """Solve the harmonic balance of the whole vehicle at one speed: a :class:`TrainSolution`.
 
