@@ -64,8 +64,8 @@ from fst_ros.invert.curve import DEFAULT_RTOL, curve_job, force_harmonics
 from fst_ros.track import periodic_fourier as pf
 from fst_ros.track.params import TrackParams
 from fst_ros.track.sweep import parallel_map
-from fst_ros.vehicle.grid import (TableError, read_table_file, running_version, sha256_of,
-                                  write_table_file)
+from fst_ros.vehicle.grid import (TableError, code_version, read_table_file, running_version,
+                                  sha256_of, write_table_file)
 from fst_ros.vehicle.table import derivative_weights
 
 FORMAT_VERSION = 1
@@ -414,9 +414,10 @@ def empty_table(source, settings=None):
 
 def invert_table_key(source, settings=None):
     """Cache key (SHA-256 hex): the source table's digest, the quadrature settings, the grid
-    constants, the curve and file versions and the running fst_ros version."""
+    constants, the curve and file versions and the running code
+    (:func:`fst_ros.vehicle.grid.code_version`)."""
     settings = settings or pf.QuadratureSettings(rtol=DEFAULT_RTOL)
-    doc = dict(kind=KIND, format=FORMAT_VERSION, curve=CURVE_VERSION, version=running_version(),
+    doc = dict(kind=KIND, format=FORMAT_VERSION, curve=CURVE_VERSION, code=code_version(),
                source=source.digest(), reach_tol=REACH_TOL, points=POINTS_PER_SLAB,
                ahead=AHEAD_M, quadrature={k: repr(v) for k, v in
                                           dataclasses.asdict(settings).items()})
@@ -450,7 +451,7 @@ def get_or_build_invert_table(source, *, path=None, complete=True, workers=None,
             try:
                 table = InvertTable.load(path, source=source)
                 if table.meta.get('table_key') != invert_table_key(source):
-                    raise TableError('built for another request (fst_ros version or settings)')
+                    raise TableError('built for another request (code or settings)')
                 log(f'loaded {path}: {table.describe()}')
             except TableError as exc:
                 log(f'rebuilding {path}: {exc}')

@@ -41,7 +41,7 @@ from scipy.fft import next_fast_len
 from fst_ros.blas import one_blas_thread
 from fst_ros.roughness import response as rr
 from fst_ros.roughness.profile import RoughnessProfile
-from fst_ros.vehicle.grid import TableError, read_table_file, running_version, write_table_file
+from fst_ros.vehicle.grid import TableError, code_version, read_table_file, write_table_file
 from fst_ros.vehicle.train import VehicleModel
 
 SAMPLES_PER_WAVELENGTH = 6          #: chainage samples per shortest wavelength kept
@@ -308,12 +308,20 @@ class RoughnessMap:
         return None
 
 
-def section_key(table, profile, joint, speeds, lambda_max):
-    """SHA-256 (hex) of a section request (table, profile samples, joint, grid, version)."""
+def section_key(track, train, table, profile, joint, speeds, lambda_max):
+    """SHA-256 (hex) of a section request: everything its forces depend on.
+
+    The track and the vehicle's digest (masses, suspension, kH and offsets: the table key
+    covers only the track and the offsets), the table's key, the profile samples, the joint,
+    the speed grid (m/s), ``lambda_max`` (m), the section format and the code
+    (:func:`fst_ros.vehicle.grid.code_version`: a physics fix gives new keys).
+    """
     h = hashlib.sha256()
-    h.update(json.dumps(dict(table=table.meta.get('table_key'), x0=profile.x0, dx=profile.dx,
+    vehicle = VehicleModel.from_params(train).digest()
+    h.update(json.dumps(dict(track=track.digest(), vehicle=vehicle,
+                             table=table.meta.get('table_key'), x0=profile.x0, dx=profile.dx,
                              joint=float(joint), speeds=[round(float(v), 9) for v in speeds],
-                             lambda_max=float(lambda_max), version=running_version(),
+                             lambda_max=float(lambda_max), code=code_version(),
                              format=SECTION_FORMAT), sort_keys=True).encode())
     h.update(np.ascontiguousarray(profile.r, dtype=float).tobytes())
     return h.hexdigest()
@@ -355,7 +363,7 @@ def get_or_build_section(track, train, profile, table, *, name, joint, cache, sp
     """Load the cached section for this request from directory ``cache`` or build and save it;
     returns the :class:`SectionRoughness`."""
     speeds = section_speeds(table.speeds[-1]) if speeds is None else np.asarray(speeds, float)
-    key = section_key(table, profile, joint, speeds, lambda_max)
+    key = section_key(track, train, table, profile, joint, speeds, lambda_max)
     path = Path(cache) / f'r_{key[:20]}.npz'
     if path.is_file():
         try:

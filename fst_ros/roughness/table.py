@@ -46,8 +46,8 @@ from fst_ros.track.cross import offset_differences, offset_receptances
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings
 from fst_ros.track.sweep import parallel_map
-from fst_ros.vehicle.grid import (TableError, load_or_build, read_table_file, running_version,
-                                  write_table_file)
+from fst_ros.vehicle.grid import (TableError, code_version, load_or_build, read_table_file,
+                                  running_version, write_table_file)
 
 FORMAT_VERSION = 1
 KIND = 'roughness'
@@ -279,7 +279,7 @@ class RoughnessTable:
 
 def table_key(track, offsets, speeds, *, n_mu, band, lambda_min, f_max, settings):
     """SHA-256 (hex) of a table request (also the cache name)."""
-    doc = dict(kind=KIND, format=FORMAT_VERSION, version=running_version(),
+    doc = dict(kind=KIND, format=FORMAT_VERSION, code=code_version(),
                track=track.digest(), offsets=[round(float(a), 9) for a in offsets],
                speeds=[round(float(v), 9) for v in speeds], n_mu=n_mu, band=band,
                lambda_min=lambda_min, f_max=f_max, quadrature=dataclasses.asdict(settings))

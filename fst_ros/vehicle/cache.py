@@ -2,7 +2,8 @@
 
 A request (track, vehicle, speed grid, S, tolerance, quadrature settings, interpolation
 checks) has a key (:func:`table_key`) that also covers the file format, the interpolant and
-the running fst_ros version, so a cached table is never reused by other code or settings. The
+the running code (:func:`fst_ros.vehicle.grid.code_version`: version and source digest), so a
+cached table is never reused by other code or settings. The
 cache directory is ``$FST_ROS_CACHE`` or ``~/.cache/fst_ros/tables``. The node, the replay and
 ``fst-precompute`` (:mod:`fst_ros.cli.precompute`) all go through :func:`get_or_build`.
 """
@@ -44,7 +45,7 @@ def get_or_build(track, vehicle, speeds, *, S='auto', tol=1e-4, path=None, setti
         As for :func:`fst_ros.vehicle.table.build_table` (tol: force / (M1+M2) g).
     path : str or Path, optional
         Table file. Default: the cache path of this request (:func:`cached_table_path`),
-        whose name covers the fst_ros version, the quadrature settings and the checks; a cached
+        whose name covers the code, the quadrature settings and the checks; a cached
         file recording another request is rebuilt. A file given here is loaded as it is if it
         matches track and vehicle (another fst_ros version is reported in the log); one that
         cannot be loaded is rebuilt in its place.

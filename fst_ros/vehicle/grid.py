@@ -29,6 +29,15 @@ def running_version():
     return fst_ros.__version__
 
 
+def code_version():
+    """What a cached result depends on besides its inputs: ``'<fst_ros version>+<code
+    digest>'``, the digest (:func:`fst_ros.compute.shards.code_digest`) of the physics
+    sources and of the numpy and scipy versions. Cache keys hold it, so that a physics fix
+    rebuilds what the old code cached even when nobody bumps ``__version__``."""
+    from fst_ros.compute.shards import code_digest
+    return f'{running_version()}+{code_digest()}'
+
+
 def sha256_of(array):
     """SHA-256 (hex) of an array's bytes (C order)."""
     return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()

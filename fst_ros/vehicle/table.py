@@ -49,7 +49,8 @@ non-monotonic speed grid, or a truncated/corrupt file, with a clear :class:`Tabl
 (``quadrature``), its interpolation checks (``check_every``) and the cache key of the request
 (``table_key``). The cache key (:func:`table_key`, the name of the file under
 :func:`cache_dir`) covers all of these, the parameters, the grid, S (or 'auto' and the
-tolerance) and the file format, so a new fst_ros version or other quadrature settings never
+tolerance), the file format and the code (:func:`fst_ros.vehicle.grid.code_version`: the
+version and the digest of the physics sources), so other code or other quadrature settings never
 reuse a cached table: :func:`fst_ros.vehicle.cache.get_or_build` builds a new one, and
 rebuilds a cached file whose recorded key is not the requested one. A table file named by the
 user is loaded as it is: a version other than the running one is not refused, only reported
@@ -70,8 +71,8 @@ from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings, harmonic_receptance
 from fst_ros.track.sweep import receptance_sweep
 from fst_ros.vehicle.coupling import solve_periodic, truncation_errors
-from fst_ros.vehicle.grid import (SpeedGridTable, TableError, check_grid, read_table_file,
-                                  running_version, sha256_of, write_table_file)
+from fst_ros.vehicle.grid import (SpeedGridTable, TableError, check_grid, code_version,
+                                  read_table_file, running_version, sha256_of, write_table_file)
 from fst_ros.vehicle.params import VehicleParams
 
 FORMAT_VERSION = 1
@@ -487,10 +488,11 @@ def table_key(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None,
     That is the track and vehicle parameters, the speed grid (m/s), S (or 'auto' and the
     force tolerance ``tol``, a fraction of (M1+M2) g), every field of the quadrature
     ``settings`` (default :class:`QuadratureSettings`), the interpolation checks
-    ``check_every`` (and the check scheme), the file format and the running fst_ros version.
+    ``check_every`` (and the check scheme), the file format and the running code
+    (:func:`fst_ros.vehicle.grid.code_version`).
     """
     settings = settings or QuadratureSettings()
-    request = dict(format_version=FORMAT_VERSION, fst_ros_version=running_version(),
+    request = dict(format_version=FORMAT_VERSION, code=code_version(),
                    interpolant_version=INTERPOLANT_VERSION, tangent_order=TANGENT_ORDER,
                    check_points=list(CHECK_POINTS), check_margin=CHECK_MARGIN,
                    track=track.digest(), vehicle=vehicle.digest(), S=str(S), tol=repr(tol),

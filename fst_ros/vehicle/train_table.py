@@ -31,8 +31,8 @@ from fst_ros.track.cross import assemble, offset_differences
 from fst_ros.track.params import TrackParams
 from fst_ros.track.periodic_fourier import QuadratureSettings
 from fst_ros.track.sweep import receptance_sweep
-from fst_ros.vehicle.grid import (SpeedGridTable, TableError, check_grid, load_or_build,
-                                  read_table_file, running_version, sha256_of,
+from fst_ros.vehicle.grid import (SpeedGridTable, TableError, check_grid, code_version,
+                                  load_or_build, read_table_file, running_version, sha256_of,
                                   write_table_file)
 from fst_ros.vehicle.params import TrainParams, VehicleParams
 from fst_ros.vehicle.table import (CHECK_MARGIN, CHECK_POINTS, DEFAULT_CHECK_EVERY,
@@ -312,7 +312,7 @@ def train_table_key(track, vehicle, speeds, S='auto', tol=1e-4, *, settings=None
     """Cache key (SHA-256 hex) of a train table request (all that changes its content)."""
     model = VehicleModel.from_params(vehicle)
     settings = settings or QuadratureSettings()
-    request = dict(kind=KIND, format_version=FORMAT_VERSION, fst_ros_version=running_version(),
+    request = dict(kind=KIND, format_version=FORMAT_VERSION, code=code_version(),
                    interpolant_version=INTERPOLANT_VERSION, tangent_order=TANGENT_ORDER,
                    check_points=list(CHECK_POINTS), check_margin=CHECK_MARGIN,
                    track=track.digest(), vehicle=model.digest(), S=str(S), tol=repr(tol),

@@ -194,3 +194,21 @@ def test_quasi_steady_decay_time_is_that_of_the_modes_in_the_band(track):
     assert tau(30 / 3.6) == pytest.approx(tau_body)          # 4 m at 30 km/h: 2.08 Hz
     assert tau(1 / 3.6) == pytest.approx(0.14)               # nothing in the band: the track
     assert quasi_steady_error(-1.0, 0.14, [10.0, -100.0]) == pytest.approx(14.0)
+
+
+def test_a_cached_section_is_never_another_vehicles(tmp_path, track, table, record):
+    """The section's forces depend on the masses, the suspension and kH, not only on the
+    track and the wheelset offsets that the table key covers: a loaded and an empty vehicle
+    (same offsets, same table) get sections of their own from one cache (each vehicle
+    parameter is in the key: tests/vehicle/test_cache.py)."""
+    logs = []
+    speeds = section_speeds(table.speeds[-1], low=35 / 3.6)[-4:]
+    empty = VehicleParams.reference()
+    loaded = empty.replace(M1=1.5 * empty.M1)
+    secs = [get_or_build_section(track, veh, record, table, name='s', joint=0.0,
+                                 cache=tmp_path, speeds=speeds, log=logs.append)
+            for veh in (empty, loaded, loaded)]
+    assert [m.split()[0] for m in logs] == ['built', 'built', 'loaded']
+    for i in range(speeds.size):
+        assert np.array_equal(secs[1].force[i], secs[2].force[i])
+        assert not np.array_equal(secs[0].force[i], secs[1].force[i])
