@@ -14,9 +14,25 @@ versions), so
 Files are ``<root>/<key[:2]>/<key>.npz``: numpy arrays and a JSON tree of the result's structure
 (tuples, lists, dicts with str keys, floats, ints, bools, None, str, numpy scalars and arrays;
 :func:`pack` / :func:`unpack`), no pickles, so a shard read back equals the computed result bit
-for bit. They are written atomically (temporary file + rename): a build killed mid-write leaves
-no half shard. A shard that cannot be read (truncated, corrupt, another key) is deleted and
-recomputed. The directory may be deleted at any time; nothing else refers to it.
+for bit. A shard is complete or absent:
+
+- it is written into a temporary file beside it (``.tmp-<pid>-<host>-*.npz``), flushed to the
+  disk (``fsync``: after a crash of the machine the name never refers to blocks that were not
+  written) and renamed onto its name (``os.replace``, atomic): a reader opens the whole shard
+  or finds none, and a writer killed mid-write (SIGKILL runs no handler) leaves only its
+  temporary file;
+- temporary files are never shards (:meth:`ShardStore.count` and :meth:`ShardStore.get` see
+  only ``<key>.npz``); :meth:`ShardStore.clean` removes those whose writer is gone (a process
+  of this host and pid namespace that no longer runs, or any file older than
+  :data:`STALE_TEMPORARY_SECONDS`), and :func:`fst_ros.compute.tasks.run_jobs` calls it the
+  first time it uses a store, so the build that resumes a killed one removes what the killed
+  one left. A live writer's temporary file is never removed: two builds may share a store;
+- a shard that cannot be read anyway (truncated or corrupt: another program, a disk error;
+  another key) is deleted and recomputed.
+
+Shards are written by the process that runs :func:`~fst_ros.compute.tasks.run_jobs` (the CLI),
+never by the workers, which only return results (:mod:`fst_ros.compute.backends`: and no worker
+outlives that process). The directory may be deleted at any time; nothing else refers to it.
 
 The standard library and the libraries we use do not serve here: ``joblib.Memory`` pickles
 results and hashes inputs by pickle bytes (not stable across processes for dataclasses holding
@@ -29,7 +45,10 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
+import socket
 import tempfile
+import time
 import zipfile
 from functools import lru_cache
 from pathlib import Path
@@ -37,6 +56,13 @@ from pathlib import Path
 import numpy as np
 
 FORMAT = 1
+#: seconds after which a temporary file is removed whoever wrote it (a shard is written in
+#: milliseconds; the writer of an older one is gone, on any host sharing the store)
+STALE_TEMPORARY_SECONDS = 3600.0
+#: the name of a shard: its key (SHA-256, hex)
+_SHARD = re.compile(r'[0-9a-f]{64}\.npz')
+#: the name of a temporary file: its writer's pid and host (:func:`_temporary_prefix`)
+_TEMPORARY = re.compile(r'\.tmp-(\d+)-([0-9a-f]{12})-.*')
 #: the sub-packages whose sources make up :func:`code_digest` (the physics the jobs run)
 PHYSICS = ('track', 'vehicle', 'roughness', 'invert', 'design', 'timedomain', 'compute')
 #: top-level modules of the physics layer also hashed
@@ -158,16 +184,46 @@ def unpack(tree, arrays):
     return dec(tree)
 
 
+@lru_cache(maxsize=1)
+def _host():
+    """This host and pid namespace (where the writer's pid means that process), as they
+    appear in the temporary files' names (12 hex digits): containers sharing a store and a
+    hostname have pid namespaces of their own."""
+    try:
+        namespace = os.readlink('/proc/self/ns/pid')
+    except OSError:                                # pragma: no cover - not Linux
+        namespace = ''
+    return hashlib.sha256(f'{socket.gethostname()}\0{namespace}'.encode()).hexdigest()[:12]
+
+
+def _temporary_prefix():
+    """Prefix of this process's temporary files: ``.tmp-<pid>-<host>-``."""
+    return f'.tmp-{os.getpid()}-{_host()}-'
+
+
+def _running(pid):
+    """Whether a process ``pid`` runs on this host (True when that cannot be told)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:            # EPERM: it runs, as another user
+        return True
+    return True
+
+
 class ShardStore:
     """The shards under ``root`` (created when the first shard is written).
 
     ``get(key)`` returns ``(True, result)`` or ``(False, None)``; ``put(key, result)`` writes
-    atomically. ``corrupt`` counts the unreadable shards found (deleted, then recomputed).
+    atomically (module docstring). ``corrupt`` counts the unreadable shards found (deleted,
+    then recomputed); ``clean()`` removes the temporary files of writers that are gone.
     """
 
     def __init__(self, root):
         self.root = Path(root)
         self.corrupt = 0
+        self.cleaned = None     #: temporary files removed by :meth:`clean` (None: not run)
 
     def path(self, key):
         """File of the shard ``key``."""
@@ -199,16 +255,49 @@ class ShardStore:
         head = json.dumps({'format': FORMAT, 'key': key, 'tree': tree}).encode()
         p = self.path(key)
         p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix='.tmp-', suffix='.npz', dir=p.parent)
+        fd, tmp = tempfile.mkstemp(prefix=_temporary_prefix(), suffix='.npz', dir=p.parent)
         try:
             with os.fdopen(fd, 'wb') as f:
                 np.savez(f, _head=np.frombuffer(head, dtype=np.uint8), **arrays)
+                f.flush()
+                os.fsync(f.fileno())
             os.replace(tmp, p)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
         return p
 
+    def _files(self):
+        """The files of the store's sub-directories (``<key[:2]>/``)."""
+        if not self.root.is_dir():
+            return
+        for sub in self.root.iterdir():
+            if len(sub.name) == 2 and sub.is_dir():
+                try:
+                    yield from sub.iterdir()
+                except FileNotFoundError:          # the store deleted meanwhile
+                    return
+
     def count(self):
-        """Number of shards stored."""
-        return sum(1 for _ in self.root.glob('??/*.npz')) if self.root.is_dir() else 0
+        """Number of shards stored (temporary files of writers are not shards)."""
+        return sum(1 for p in self._files() if _SHARD.fullmatch(p.name))
+
+    def clean(self, *, now=None):
+        """Remove the temporary files whose writer is gone: written by a process of this host
+        that no longer runs, or older than :data:`STALE_TEMPORARY_SECONDS`; returns how many.
+        A live writer's file is kept (its rename would fail)."""
+        now = time.time() if now is None else now
+        host, removed = _host(), 0
+        for p in list(self._files()):
+            m = _TEMPORARY.fullmatch(p.name)
+            if m is None:
+                continue
+            try:
+                dead = m.group(2) == host and not _running(int(m.group(1)))
+                if dead or now - p.stat().st_mtime > STALE_TEMPORARY_SECONDS:
+                    p.unlink()
+                    removed += 1
+            except FileNotFoundError:              # renamed or removed meanwhile
+                continue
+        self.cleaned = (self.cleaned or 0) + removed
+        return removed

@@ -3,7 +3,9 @@
 :func:`run_jobs` is ``[func(job) for job in jobs]``, in order, with
 
 - **shards** (a :class:`~fst_ros.compute.shards.ShardStore`): jobs whose shard exists are read,
-  not computed; every computed job is written as a shard the moment its task returns;
+  not computed; every computed job is written as a shard the moment its task returns, by this
+  process (workers only return results); the first call on a store removes the temporary
+  files of writers that are gone (:meth:`~fst_ros.compute.shards.ShardStore.clean`);
 - **tasks**: the jobs left are cut into contiguous batches (:func:`batch_size`: about
   :data:`TASKS_PER_WORKER` tasks per worker, so a task is coarse enough to amortise scheduling
   and the last tasks still balance the load), one task per batch;
@@ -146,6 +148,8 @@ def run_jobs(func, jobs, *, backend=None, store=None, progress=None, batch=None)
     if store is None and ctx is not None:
         store = ctx.store
     stats = RunStats(jobs=len(jobs), calls=1)
+    if store is not None and store.cleaned is None:
+        store.clean()                 # what a killed writer left (never a live writer's)
     results = [None] * len(jobs)
     keys = [job_key(func, j) for j in jobs] if store is not None else None
     todo = []

@@ -1,8 +1,11 @@
 """Content-addressed shards: exact round trip, keys that name exactly what was computed,
-corrupt shards recomputed, atomic writes, resumption and sharing between builds."""
+corrupt shards recomputed, atomic writes (a writer killed mid-write leaves no shard, and its
+temporary file is neither counted nor kept), resumption and sharing between builds."""
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -108,6 +111,72 @@ def test_a_write_that_fails_leaves_no_shard(tmp_path, monkeypatch):
         store.put('ef' + '0' * 62, (1.0,))
     assert store.count() == 0 and not list(tmp_path.rglob('*.npz')) and \
         not list(tmp_path.rglob('.tmp-*'))
+
+
+#: a writer that stops in the middle of a shard's bytes (killed there by the test)
+_STALLED_WRITER = """
+import sys, time
+import numpy as np
+from fst_ros.compute import shards
+
+def stalled(f, **arrays):
+    f.write(b'PK\\x03\\x04' + bytes(4096))
+    f.flush()
+    print('writing', flush=True)
+    time.sleep(120)
+shards.np.savez = stalled
+shards.ShardStore(sys.argv[1]).put(sys.argv[2], (np.arange(1000.0),))
+"""
+
+
+def _stalled_writer(root, key):
+    """A process writing the shard ``key`` into ``root``, stopped mid-write."""
+    proc = subprocess.Popen([sys.executable, '-c', _STALLED_WRITER, str(root), key],
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == 'writing'
+    return proc
+
+
+def test_a_writer_killed_mid_write_leaves_no_shard_and_its_temporary_is_removed(tmp_path):
+    """SIGKILL leaves the writer's temporary file (no handler runs): it is not a shard (not
+    counted, not read) and the next build removes it; a live writer's temporary is kept."""
+    store = ShardStore(tmp_path)
+    jobs = [(i, [float(i)]) for i in range(3)]
+    keys = [job_key(_square, j) for j in jobs]
+    store.put(keys[0], _square(jobs[0]))
+    killed = _stalled_writer(tmp_path, keys[1])
+    killed.kill()
+    killed.wait()
+    killed.stdout.close()
+    temporaries = [p for p in tmp_path.rglob('*') if p.is_file() and
+                   p != store.path(keys[0])]
+    assert len(temporaries) == 1                      # what the killed writer left
+    assert store.count() == 1 and keys[1] not in store and store.get(keys[1]) == (False, None)
+    live = _stalled_writer(tmp_path, keys[2])
+    try:
+        with using(SerialBackend(), store=store) as ctx:
+            run_jobs(_square, jobs[:2])
+        assert ctx.stats.from_shards == 1 and ctx.stats.computed == 1 and ctx.stats.corrupt == 0
+        assert not temporaries[0].exists()           # removed: its writer is gone
+        left = {p for p in tmp_path.rglob('*') if p.is_file()} - {store.path(k) for k in keys}
+        assert len(left) == 1                         # the live writer's, kept
+        assert store.count() == 2
+    finally:
+        live.send_signal(signal.SIGKILL)
+        live.wait()
+        live.stdout.close()
+
+
+def test_a_temporary_of_another_host_is_removed_only_when_stale(tmp_path):
+    """Its writer's pid means nothing here (a store shared over a network file system): kept
+    until it is older than any write takes."""
+    store = ShardStore(tmp_path)
+    (tmp_path / 'ab').mkdir()
+    other = tmp_path / 'ab' / '.tmp-1-000000000000-x1y2z3.npz'
+    other.write_bytes(b'PK')
+    assert store.clean() == 0 and other.exists() and store.count() == 0
+    assert store.clean(now=time.time() + sh.STALE_TEMPORARY_SECONDS + 60) == 1
+    assert not other.exists()
 
 
 def test_resumed_and_shared_jobs_are_read_not_computed(tmp_path):
