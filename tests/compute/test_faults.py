@@ -1,6 +1,12 @@
 """Faults: a worker killed by its pid mid-build (local pool and Dask) still gives the identical
 table; a build killed as a whole and restarted recomputes exactly the missing shards; an
-unreachable scheduler or a missing Dask is one line and exit 2, within the timeout."""
+unreachable scheduler or a missing Dask is one line and exit 2, within the timeout.
+
+Process checks scan ``/proc`` for the CLI's process group (the CLIs are started in a session of
+their own; the forkserver, its workers, the resource tracker and Dask's worker processes
+inherit the group): "gone" means no live (non-zombie) process of the group is left, waited for
+within a generous bound rather than after a fixed sleep.
+"""
 import os
 import re
 import signal
@@ -22,6 +28,9 @@ pytestmark = pytest.mark.usefixtures('restore_environment')
 
 TRACK, VEHICLE = TrackParams.reference(), VehicleParams.reference()
 MAX_KMH, STEP_KMH, S = 120.0, 2.0, 6          # 61 speeds + midpoint checks: ~120 jobs
+#: seconds within which every process of a killed CLI's group must be gone (generous: a loaded
+#: machine; measured well under one second)
+GONE_WITHIN = 15.0
 
 
 def _table():
@@ -90,25 +99,86 @@ STATS = re.compile(r'fst-precompute: (\d+) jobs: (\d+) read from shards, (\d+) c
                    r'(\d+) tasks')
 
 
-def _precompute(out, shards, **kw):
+def _precompute(out, shards, *extra, log=None):
+    """The CLI building the test table in a session (and process group) of its own; its
+    output in pipes, or in the file ``log`` (when processes it leaves behind could hold the
+    pipes open)."""
     cmd = [sys.executable, '-m', 'fst_ros.cli.precompute', '--out', str(out), '--max-kmh',
            f'{MAX_KMH:g}', '--step-kmh', f'{STEP_KMH:g}', '--S', str(S), '--workers', '2',
-           '--shards', str(shards), '--no-progress']
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, **kw)
+           '--shards', str(shards), '--no-progress', *extra]
+    if log is None:
+        return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+    with open(log, 'w') as f:
+        return subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _group(pgid):
+    """{pid: command line} of the live processes of the process group ``pgid`` (zombies are
+    dead: they run nothing and hold no file)."""
+    found = {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as f:
+                stat = f.read()
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                cmd = f.read().replace(b'\0', b' ').decode(errors='replace').strip()
+        except OSError:                    # gone meanwhile
+            continue
+        state, _ppid, group = stat[stat.rindex(')') + 2:].split()[:3]
+        if int(group) == pgid and state not in 'ZX':
+            found[int(entry)] = cmd
+    return found
+
+
+def _wait_gone(pgid, within=GONE_WITHIN):
+    """Wait until no live process of the group ``pgid`` is left (at most ``within`` s);
+    returns those still alive then (empty: all gone)."""
+    end = time.monotonic() + within
+    while (alive := _group(pgid)) and time.monotonic() < end:
+        time.sleep(0.02)
+    return alive
+
+
+def _kill_group(pgid):
+    """SIGKILL whatever is left of the group (a failed test leaves no orphan behind)."""
+    try:
+        os.killpg(pgid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def _wait_shards(store, proc, n, timeout=120):
+    t0 = time.monotonic()
+    while store.count() < n and proc.poll() is None and time.monotonic() - t0 < timeout:
+        time.sleep(0.01)
+    assert proc.poll() is None and store.count() >= n, 'the build did not get going'
+
+
+def _files(root):
+    """{relative path: (size, mtime_ns)} of every file under ``root``."""
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns)
+            for p in root.rglob('*') if p.is_file()}
 
 
 @pytest.mark.slow
 def test_a_killed_build_resumes_and_recomputes_only_the_missing_shards(reference, tmp_path):
+    """The whole group killed mid-build, then the build again: it reads exactly the shards the
+    store holds once every process of the group is gone, computes the rest, removes what the
+    killed writer left half-written, and gives the table of an uninterrupted build."""
     store = ShardStore(tmp_path / 'shards')
     first = _precompute(tmp_path / 'h.npz', store.root)
-    t0 = time.monotonic()
-    while store.count() < 30 and first.poll() is None and time.monotonic() - t0 < 120:
-        time.sleep(0.01)
-    os.killpg(first.pid, signal.SIGKILL)               # the CLI, its forkserver, its workers
-    first.communicate()
-    assert first.returncode == -signal.SIGKILL and not (tmp_path / 'h.npz').exists()
-    time.sleep(0.2)
+    try:
+        _wait_shards(store, first, 30)
+        os.killpg(first.pid, signal.SIGKILL)           # the CLI, its forkserver, its workers
+        first.communicate()
+        assert first.returncode == -signal.SIGKILL and not (tmp_path / 'h.npz').exists()
+        left = _wait_gone(first.pid)
+        assert not left, f'alive {GONE_WITHIN:g} s after the kill: {left}'
+    finally:
+        _kill_group(first.pid)
     have = store.count()
     assert have >= 30
     second = _precompute(tmp_path / 'h.npz', store.root)
@@ -116,6 +186,7 @@ def test_a_killed_build_resumes_and_recomputes_only_the_missing_shards(reference
     assert second.returncode == 0, err
     jobs, read, computed, tasks = map(int, STATS.search(out).groups())
     assert read == have and computed == jobs - have and jobs > have
+    assert store.count() == jobs and len(_files(store.root)) == jobs     # no temporary left
     _same(reference, HarmonicTable.load(tmp_path / 'h.npz', track=TRACK, vehicle=VEHICLE))
 
 
