@@ -9,7 +9,8 @@ shards so that a killed build resumes and two builds share what they have in com
 - :mod:`.backends`: :class:`SerialBackend`, :class:`PoolBackend`, :class:`DaskBackend`;
 - :mod:`.shards`: :class:`ShardStore`, :func:`job_key`, :func:`code_digest`;
 - :mod:`.tasks`: :func:`run_jobs`, :func:`using` (the context of the builders' calls),
-  :class:`RunStats`.
+  :class:`RunStats`;
+- :mod:`.lifeline`: no local pool worker outlives the process that started the pool.
 
 Plain Python, numpy and threadpoolctl; Dask is imported only by :class:`DaskBackend`.
 """

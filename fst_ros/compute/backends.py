@@ -8,13 +8,20 @@ Each backend offers the :class:`concurrent.futures.Executor` interface (``submit
   started by a *forkserver* (the default; safe inside a ROS node: the calling process is never
   forked, see :mod:`fst_ros.track.sweep`); when a worker dies (killed, out of memory) the pool
   is broken, and :meth:`PoolBackend.restart` starts a new one so that the unfinished tasks run
-  again (:func:`fst_ros.compute.tasks.run_jobs`);
+  again (:func:`fst_ros.compute.tasks.run_jobs`). When the process that started the pool dies
+  (even by SIGKILL of its pid alone) its workers die with it, and then its forkserver and
+  resource tracker: each worker holds a lifeline to it (:mod:`fst_ros.compute.lifeline`);
 - :class:`DaskBackend`: ``dask.distributed.Client.get_executor()`` on an existing scheduler
   (``address``: ``tcp://host:8786``, a scheduler file's address, anything ``Client`` takes) or on
   a :class:`dask.distributed.LocalCluster` it starts (``local_workers``). A worker that dies is
   replaced by its nanny and the scheduler runs its tasks elsewhere. ``dask-jobqueue`` clusters
   (SLURM, PBS, ...) are used through their scheduler address. Dask is the optional extra
-  ``pip install 'fst_ros[dask]'``; it is imported only here and only when asked for.
+  ``pip install 'fst_ros[dask]'``; it is imported only here and only when asked for. The
+  worker processes of a LocalCluster die with the process that started it: distributed starts
+  each (``distributed.process.AsyncProcess``, the ``spawn`` method) with a thread reading a
+  pipe whose write end only that process holds, and ``os._exit(-1)`` at its EOF (measured: all
+  gone 0.1 s after a SIGKILL of the CLI; ``tests/compute/test_faults.py``). The workers of an
+  existing scheduler are not ours and stay; the scheduler drops a dead client's tasks.
 
 The numerics are the same in every backend: each task limits BLAS to one thread in its process
 (:func:`single_blas_thread`), so the same job gives the same bits wherever it runs.
@@ -27,6 +34,8 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 
 from threadpoolctl import threadpool_limits
+
+from fst_ros.compute import lifeline
 
 #: start method of the local pool's workers (never 'fork': see fst_ros.track.sweep)
 START_METHOD = 'forkserver'
@@ -51,6 +60,13 @@ def _restore_environ(saved):
 def _worker_digest():
     from fst_ros.compute.shards import code_digest
     return code_digest()
+
+
+def _pool_worker(owner):
+    """Initializer of a local pool's workers: die with ``owner`` (the process that started
+    the pool, :func:`fst_ros.compute.lifeline.watch`); BLAS on one thread."""
+    lifeline.watch(owner)
+    single_blas_thread()
 
 
 class ComputeError(RuntimeError):
@@ -110,7 +126,8 @@ class PoolBackend:
         """The running :class:`ProcessPoolExecutor` (started on first use)."""
         if self._pool is None:
             self._pool = ProcessPoolExecutor(self.workers, mp_context=self._context(),
-                                             initializer=single_blas_thread)
+                                             initializer=_pool_worker,
+                                             initargs=(lifeline.owner(),))
         return self._pool
 
     def submit(self, fn, *args):

@@ -37,7 +37,7 @@ outlives that process). The directory may be deleted at any time; nothing else r
 The standard library and the libraries we use do not serve here: ``joblib.Memory`` pickles
 results and hashes inputs by pickle bytes (not stable across processes for dataclasses holding
 floats that print alike), dask caches (``cachey``, ``graphchain``) are in-memory or per graph;
-this is the 200 lines that make resumption deterministic.
+these 300 lines make resumption deterministic.
 """
 from __future__ import annotations
 

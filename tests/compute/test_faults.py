@@ -1,6 +1,7 @@
 """Faults: a worker killed by its pid mid-build (local pool and Dask) still gives the identical
-table; a build killed as a whole and restarted recomputes exactly the missing shards; an
-unreachable scheduler or a missing Dask is one line and exit 2, within the timeout.
+table; a build killed as a whole and restarted recomputes exactly the missing shards; a CLI
+killed by its own pid alone (SIGKILL, SIGTERM) leaves no process behind; an unreachable
+scheduler or a missing Dask is one line and exit 2, within the timeout.
 
 Process checks scan ``/proc`` for the CLI's process group (the CLIs are started in a session of
 their own; the forkserver, its workers, the resource tracker and Dask's worker processes
@@ -19,7 +20,7 @@ import time
 import pytest
 
 from fst_ros.compute import (ComputeError, DaskBackend, PoolBackend, SerialBackend,
-                             ShardStore, using)
+                             ShardStore, lifeline, using)
 from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import VehicleParams
 from fst_ros.vehicle.table import HarmonicTable, build_table, speed_grid
@@ -188,6 +189,68 @@ def test_a_killed_build_resumes_and_recomputes_only_the_missing_shards(reference
     assert read == have and computed == jobs - have and jobs > have
     assert store.count() == jobs and len(_files(store.root)) == jobs     # no temporary left
     _same(reference, HarmonicTable.load(tmp_path / 'h.npz', track=TRACK, vehicle=VEHICLE))
+
+
+@pytest.mark.parametrize('backend', [
+    pytest.param((), id='local-pool'),
+    pytest.param(('--cluster', 'local'), id='dask-localcluster', marks=pytest.mark.slow)])
+@pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGTERM], ids=['SIGKILL', 'SIGTERM'])
+def test_a_cli_killed_by_its_own_pid_leaves_no_process_behind(tmp_path, sig, backend):
+    """Only the CLI is signalled (its pid, not its group: what a supervisor, the OOM killer or
+    ``kill PID`` does), mid-build: every process it started (forkserver, resource tracker,
+    pool workers; Dask's worker processes) is gone within GONE_WITHIN s, and nothing is
+    written into the store after the CLI died (an orphan computing for a store that a
+    later build uses)."""
+    store = ShardStore(tmp_path / 'shards')
+    cli = _precompute(tmp_path / 'h.npz', store.root, *backend, log=tmp_path / 'cli.log')
+    try:
+        _wait_shards(store, cli, 1)                     # its workers are computing
+        started = _group(cli.pid)
+        assert len(started) >= 4, started              # CLI, workers, forkserver/tracker
+        os.kill(cli.pid, sig)
+        assert cli.wait(timeout=60) == -sig
+        at_death = _files(store.root)
+        left = _wait_gone(cli.pid)
+        assert not left, f'alive {GONE_WITHIN:g} s after the CLI: {left}'
+        assert _files(store.root) == at_death
+    finally:
+        _kill_group(cli.pid)
+    assert not (tmp_path / 'h.npz').exists()
+
+
+_WATCHER = ('import sys, time\n'
+            'from fst_ros.compute import lifeline\n'
+            'lifeline.watch((int(sys.argv[1]), int(sys.argv[2])))\n'
+            'print("watching", flush=True)\n'
+            'time.sleep(120)\n')
+
+
+def _watcher(identity):
+    return subprocess.Popen([sys.executable, '-c', _WATCHER, *map(str, identity)],
+                            stdout=subprocess.PIPE, text=True)
+
+
+def test_a_lifeline_kills_its_process_when_the_owner_exits_or_is_already_gone():
+    """The mechanism alone (fst_ros.compute.lifeline): a process watching a live owner runs
+    until the owner exits (here: killed, and left a zombie), then is SIGKILLed; one whose owner
+    died before it started watching -- the pid names nothing, or another process since (not
+    the owner's start time) -- is SIGKILLed at once."""
+    owner = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(120)'])
+    try:
+        identity = lifeline._identity(owner.pid)
+        watcher = _watcher(identity)
+        assert watcher.stdout.readline().strip() == 'watching'
+        assert watcher.poll() is None
+        owner.kill()                                  # not reaped: a zombie until wait()
+        assert watcher.wait(timeout=GONE_WITHIN) == -signal.SIGKILL
+        watcher.stdout.close()
+    finally:
+        owner.kill()
+        owner.wait()
+    for gone in (identity, (os.getpid(), lifeline.owner()[1] + 1)):
+        watcher = _watcher(gone)
+        out, _ = watcher.communicate(timeout=60)
+        assert watcher.returncode == -signal.SIGKILL and out == ''
 
 
 def _free_port():
