@@ -269,14 +269,15 @@ class ShardStore:
 
     def _files(self):
         """The files of the store's sub-directories (``<key[:2]>/``)."""
-        if not self.root.is_dir():
+        try:
+            subs = [sub for sub in self.root.iterdir() if len(sub.name) == 2 and sub.is_dir()]
+        except (FileNotFoundError, NotADirectoryError):   # no store (yet, or any more)
             return
-        for sub in self.root.iterdir():
-            if len(sub.name) == 2 and sub.is_dir():
-                try:
-                    yield from sub.iterdir()
-                except FileNotFoundError:          # the store deleted meanwhile
-                    return
+        for sub in subs:
+            try:
+                yield from sub.iterdir()
+            except FileNotFoundError:                     # deleted meanwhile
+                continue
 
     def count(self):
         """Number of shards stored (temporary files of writers are not shards)."""
