@@ -18,3 +18,12 @@ Layers, each importing only those below it (asserted by ``tests/test_layering.py
 """
 
 __version__ = '0.1.0'
+
+
+class FstRosWarning(UserWarning):
+    """Base class of the warnings fst_ros issues (filter them with this category)."""
+
+
+class ConvergenceWarning(FstRosWarning, RuntimeWarning):
+    """An iterative solve stopped at its limit without reaching its tolerance; the result
+    is returned and records it (e.g. ``TrainSolution.converged``)."""

@@ -23,10 +23,12 @@ time factor exp(+i w t); wheelset j at chainage ``x_1 + offsets[j]``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from fst_ros import ConvergenceWarning
 from fst_ros.track.cross import cross_receptance
 from fst_ros.vehicle.coupling import harmonic_frequencies
 from fst_ros.vehicle.train import VehicleModel
@@ -79,6 +81,9 @@ class TrainSolution:
     wheelset: np.ndarray         #: (n_w, 2S+1) wheelset displacement, m
     residual: float              #: |A F - W_s e0|_inf / max W_s
     truncation_error: float = math.nan   #: estimated force truncation error / max W_s
+    #: truncation_error <= tol (:func:`steady_response`; None: not assessed)
+    converged: bool | None = None
+    tol: float = math.nan                #: the truncation tolerance it was assessed against
 
     @property
     def S(self):
@@ -140,7 +145,7 @@ class TrainSolution:
         sl = slice(k, k + 2 * S + 1)
         return TrainSolution(self.speed, self.L, self.offsets, self.static_loads,
                              self.force[:, sl], self.rail[:, sl], self.wheelset[:, sl],
-                             self.residual, self.truncation_error)
+                             self.residual, self.truncation_error, self.converged, self.tol)
 
 
 def solve_train(model, H, speed, L):
@@ -205,10 +210,32 @@ def steady_response(track, train, speed, *, S=None, tol=1e-5, settings=None, S_s
     The public entry point: for a track (TrackParams), a train (TrainParams, VehicleParams or
     VehicleModel) and a speed (m/s, >= 0) it returns a :class:`TrainSolution` whose
     ``contact_force(s)`` and ``rail_displacement(s)`` (shape (n_w, len(s)); N compressive, m
-    downward) are functions of wheelset 1's slab phase s (m from a joint). ``S=None`` raises S
-    from ``S_start`` by half until the truncation estimate (the change of the forces when the
-    top quarter of the harmonics is dropped, :func:`truncation_errors`) is within ``tol`` of
-    the largest static load; ``solution.truncation_error`` records it.
+    downward) are functions of wheelset 1's slab phase s (m from a joint).
+
+    Parameters
+    ----------
+    S : int, optional
+        Highest harmonic. None: raised from ``S_start`` by half (at most to ``S_max``) until
+        the truncation estimate (the change of the forces when the top quarter of the
+        harmonics is dropped, :func:`truncation_errors`) is within ``tol``.
+    tol : float
+        Truncation tolerance, a fraction of the largest static load (-).
+    S_start, S_max : int
+        First and largest S of the search (S None).
+
+    Returns
+    -------
+    TrainSolution
+        ``truncation_error`` the estimate (/ max static load), ``tol``, and ``converged``:
+        whether the estimate is within ``tol`` (also recorded for an explicit S).
+
+    Warns
+    -----
+    fst_ros.ConvergenceWarning
+        With S None, when S reached ``S_max`` with the estimate still above ``tol``: the
+        solution at ``S_max`` is returned (``converged`` False), as the callers (the smooth
+        part of the roughness response, the invert force, the design sweeps) can use it at
+        the recorded accuracy. An explicit S is the caller's choice: recorded, not warned.
     """
     model = VehicleModel.from_params(train)
     S_cur = int(S) if S is not None else int(S_start)
@@ -218,6 +245,14 @@ def steady_response(track, train, speed, *, S=None, tol=1e-5, settings=None, S_s
         err = (float(truncation_errors(model, H, speed, track.L, [S_cur - delta_S(S_cur)])[0])
                if S_cur > 1 else 0.0)
         sol.truncation_error = err
-        if S is not None or err <= tol or S_cur >= S_max:
+        sol.tol = float(tol)
+        sol.converged = bool(err <= tol)
+        if S is not None or err <= tol:
+            return sol
+        if S_cur >= S_max:
+            warnings.warn(f'steady_response at {float(speed):g} m/s: truncation estimate '
+                          f'{err:.3g} of the largest static load above tol {tol:g} at S_max = '
+                          f'{S_cur}: returning the unconverged solution (raise S_max or tol)',
+                          ConvergenceWarning, stacklevel=2)
             return sol
         S_cur = min(S_max, S_cur + max(2, S_cur // 2))

@@ -82,6 +82,7 @@ def test_one_wheelset_train_is_the_half_vehicle(track, vehicle):
 
 def test_every_mean_force_is_the_static_load(track, car):
     sol = steady_response(track, car, 60 / 3.6, S=12)
+    assert sol.converged is (sol.truncation_error <= 1e-5)
     assert np.abs(sol.force[:, sol.S] - 107910.0).max() <= 1e-9
     assert np.abs(sol.force[:, sol.S].imag).max() <= 1e-9
     assert sol.residual <= 1e-12
@@ -195,3 +196,26 @@ def test_statically_indeterminate_vehicle_balances_its_weight(track, vehicle, sp
     assert np.abs(p.forces - direct.contact_force(1.3)).max() <= 1e-6
     with pytest.raises(ValueError, match='not mirror symmetric'):
         online.update(-speed - 0.5, 600.0)
+
+
+def test_an_unconverged_steady_response_warns_and_says_so(track, vehicle):
+    """S raised up to S_max without reaching tol: a ConvergenceWarning (one line, with the
+    estimate, tol and S_max) and ``converged`` False; it used to return without a word.
+    An S given explicitly is the caller's choice: recorded, not warned about."""
+    import warnings
+
+    from fst_ros import ConvergenceWarning, FstRosWarning
+    v = 80 / 3.6
+    with pytest.warns(ConvergenceWarning, match=r'truncation estimate .* above tol 1e-12 at '
+                                                r'S_max = 3') as rec:
+        sol = steady_response(track, vehicle, v, tol=1e-12, S_start=2, S_max=3)
+    assert len(rec) == 1 and '\n' not in str(rec[0].message)
+    assert issubclass(ConvergenceWarning, FstRosWarning)
+    assert sol.S == 3 and sol.converged is False and sol.truncation_error > 1e-12
+    assert sol.tol == 1e-12
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        fixed = steady_response(track, vehicle, v, S=3, tol=1e-12)
+        ok = steady_response(track, vehicle, v, tol=1.0, S_start=2, S_max=3)
+    assert fixed.converged is False and ok.converged is True
+    assert fixed.truncated(2).converged is False
