@@ -26,6 +26,7 @@ each end, so that the periodic extension is continuous with continuous slope.
 """
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -39,6 +40,11 @@ MAX_ROUGHNESS_M = 0.01
 
 #: bound on the (points x harmonics) block evaluated at once by RoughnessProfile.evaluate
 _CHUNK_ELEMENTS = 2_000_000
+
+#: samples at which a profile's components are compared with its samples at construction
+_PAIRING_SAMPLES = 8
+#: their allowed difference, relative to the sum of the component amplitudes
+_PAIRING_RTOL = 1e-8
 
 
 class ProfileError(ValueError):
@@ -102,6 +108,21 @@ class RoughnessProfile:
     components : HarmonicComponents or None
         The exact sum of cosines the profile was synthesised from, if any
         (:func:`fst_ros.roughness.spectra.generate_profile`); see :func:`harmonic_components`.
+
+    Notes
+    -----
+    **Components and samples are paired.** Where a profile holds components they, not the
+    samples, are solved (:func:`fst_ros.roughness.response.roughness_response`), so they must
+    describe the samples. At construction the components are compared with the samples at
+    :data:`_PAIRING_SAMPLES` of them (a :class:`ProfileError` if they differ by more than
+    :data:`_PAIRING_RTOL` of the sum of the amplitudes: e.g. ``dataclasses.replace(profile,
+    x0=...)`` keeping them), and a digest of ``x0``, ``dx``, ``r`` and the components is
+    stored. The dataclass is mutable: where the samples are edited afterwards (in place, or
+    ``r``, ``x0``, ``dx`` or ``components`` reassigned), every use of the components
+    (:meth:`check_components`: the response, :func:`harmonic_components`,
+    :meth:`band_limited`) raises a :class:`ProfileError` rather than solve components that
+    contradict the samples; ``dataclasses.replace(profile, components=None)`` solves the
+    edited samples instead. :attr:`components_match` tells.
     """
 
     x0: float
@@ -109,6 +130,8 @@ class RoughnessProfile:
     r: np.ndarray
     name: str = ''
     components: HarmonicComponents | None = field(default=None, repr=False)
+    #: digest of (x0, dx, r, components) when they were paired (None: no components)
+    _pairing: str | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         self.r = np.asarray(self.r, dtype=float)
@@ -121,6 +144,59 @@ class RoughnessProfile:
             raise ProfileError(f'first chainage x0={self.x0!r} m must be finite')
         if not np.all(np.isfinite(self.r)):
             raise ProfileError('roughness samples must be finite')
+        if self.components is not None:
+            self._verify_components()
+            self._pairing = self._digest()
+
+    def _label(self):
+        return f'profile {self.name!r}' if self.name else 'the profile'
+
+    def _verify_components(self):
+        """ProfileError unless the components reproduce the samples at a few of them."""
+        c = self.components
+        n = self.r.size
+        idx = np.unique(np.linspace(0, n - 1, min(n, _PAIRING_SAMPLES)).astype(int))
+        x = self.x0 + self.dx * idx
+        diff = np.abs(np.asarray(c.evaluate(x), dtype=float) - self.r[idx])
+        scale = float(np.sum(np.abs(c.amplitude)))
+        if diff.max(initial=0.0) > _PAIRING_RTOL * scale:
+            i = int(np.argmax(diff))
+            raise ProfileError(f'{self._label()}: its components do not describe its samples '
+                               f'(at x = {x[i]:g} m they give {c.evaluate(x[i:i + 1])[0]:.6g} '
+                               f'm, the sample is {self.r[idx[i]]:.6g} m): pass components=None '
+                               f'to keep the samples only')
+
+    def _digest(self):
+        h = hashlib.sha256(np.array([self.x0, self.dx], dtype=float).tobytes())
+        h.update(np.ascontiguousarray(self.r, dtype=float).tobytes())
+        c = self.components
+        if c is not None:
+            for a in (c.k, c.amplitude, c.phase):
+                h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        return h.hexdigest()
+
+    @property
+    def components_match(self):
+        """True when the profile holds no components, or x0, dx, r and the components are
+        unchanged since they were paired at construction (class notes)."""
+        return self.components is None or self._pairing == self._digest()
+
+    def check_components(self):
+        """The components (None if none), checked to still describe the samples.
+
+        Raises
+        ------
+        ProfileError
+            If r (in place or reassigned), x0, dx or the components changed after
+            construction (class notes): one line.
+        """
+        if not self.components_match:
+            raise ProfileError(f'{self._label()}: r, x0, dx or the components were changed '
+                               f'after its components were generated for its samples (the '
+                               f'components, not the samples, would be solved): use '
+                               f'dataclasses.replace(profile, components=None) to solve the '
+                               f'samples, or generate the profile again')
+        return self.components
 
     @property
     def x(self):
@@ -215,7 +291,8 @@ class RoughnessProfile:
         Raises
         ------
         ProfileError
-            If lambda_min < 2 dx (below the Nyquist wavelength) or lambda_min >= lambda_max.
+            If lambda_min < 2 dx (below the Nyquist wavelength) or lambda_min >= lambda_max,
+            or the components no longer describe the samples (:meth:`check_components`).
         """
         if not lambda_min >= self.nyquist_wavelength * (1 - 1e-12):
             raise ProfileError(f'lambda_min {lambda_min!r} m is below the Nyquist wavelength '
@@ -223,6 +300,7 @@ class RoughnessProfile:
         if not lambda_max > lambda_min:
             raise ProfileError(f'lambda_max {lambda_max!r} m must exceed lambda_min '
                                f'{lambda_min!r} m')
+        comps = self.check_components()
         n = self.r.size
         X = np.fft.rfft(self.r)
         q = np.arange(X.size)
@@ -230,7 +308,6 @@ class RoughnessProfile:
             lam = np.where(q > 0, self.length / np.maximum(q, 1), np.inf)
         keep = (q > 0) & _in_band(lam, lambda_min, lambda_max)
         r = np.fft.irfft(np.where(keep, X, 0), n=n)
-        comps = self.components
         if comps is not None:
             sel = _in_band(2 * np.pi / comps.k, lambda_min, lambda_max)
             comps = HarmonicComponents(comps.k[sel], comps.amplitude[sel], comps.phase[sel])
@@ -297,8 +374,14 @@ def harmonic_components(profile):
         its Fourier series (the lines 0 < q < N/2 above 1e-12 of the largest; the mean and, for
         even N, the Nyquist line are left out, so the sum equals the samples only if those
         are zero). Wavenumbers in rad/m, amplitudes in m, phases in rad referred to x = 0.
+
+    Raises
+    ------
+    ProfileError
+        If the stored components no longer describe the samples
+        (:meth:`RoughnessProfile.check_components`).
     """
-    if profile.components is not None:
+    if profile.check_components() is not None:
         return profile.components
     k, R = profile.fourier_coefficients()
     top = k.size - 1 if profile.r.size % 2 == 0 else k.size

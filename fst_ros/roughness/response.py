@@ -335,10 +335,11 @@ def profile_excitation(model, profile, L, *, periodic=None, pad=DEFAULT_PAD):
         profile = RoughnessProfile(x0=float(xs[0]), dx=float(dx[0]), r=rs)
     if isinstance(profile, RoughnessProfile):
         nyq = profile.nyquist_wavelength
+        comps = profile.check_components()        # they must still describe the samples
         if periodic is None:
-            periodic = profile.components is not None
-        if periodic and profile.components is not None:
-            exc = excitation_from_components(model, profile.components)
+            periodic = comps is not None
+        if periodic and comps is not None:
+            exc = excitation_from_components(model, comps)
             exc.period = profile.length
             span = (profile.x0, profile.x0 + profile.length)
         else:
