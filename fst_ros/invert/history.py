@@ -171,14 +171,18 @@ def vehicle_sum(track, model, speed, x, joint, kernel, *, exc=None, band=rr.DEFA
 
 
 def _excitation(track, model, speed, profile, joint, lambda_min, lambda_max, f_max, periodic,
-                pad):
-    """The roughness lines of a profile in the band, in chainage from the joint (or None)."""
+                pad, x, lead_in=0.0):
+    """The roughness lines of a profile in the band, in chainage from the joint (or None):
+    :func:`fst_ros.roughness.response.band_excitation`, the band logic of the roughness
+    response (the Nyquist check included), and the chainages ``x`` (m) of wheelset 1
+    checked to lie where the lines hold (:func:`~fst_ros.roughness.response.check_chainages`:
+    a ValueError where a zero-outside record's answer would be wrapped)."""
     if profile is None:
         return None
-    exc, _, nyq = rr.profile_excitation(model, profile, track.L, periodic=periodic, pad=pad)
-    lam_min = max(rr.DEFAULT_LAMBDA_MIN, nyq) if lambda_min is None else float(lambda_min)
-    exc = rr.select_band(exc, speed, lam_min, float(lambda_max), f_max)
-    exc.R = exc.R * np.exp(1j * exc.k * float(joint))[:, None]
+    exc = rr.band_excitation(model, profile, track.L, speed, lambda_min=lambda_min,
+                             lambda_max=lambda_max, f_max=f_max, periodic=periodic, pad=pad,
+                             lead_in=lead_in, joint=joint)[0]
+    rr.check_chainages(x, exc)
     return exc
 
 
@@ -191,8 +195,8 @@ def _check(speed, x):
 
 def slab_force_history(track, train, speed, x, *, slabs=(0,), joint=0.0, profile=None,
                        lambda_min=None, lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None,
-                       band=rr.DEFAULT_BAND, periodic=None, pad=rr.DEFAULT_PAD, S=None,
-                       settings=None, progress=None):
+                       band=rr.DEFAULT_BAND, periodic=None, pad=rr.DEFAULT_PAD, lead_in=0.0,
+                       S=None, settings=None, progress=None):
     """The force each slab puts on the invert as the vehicle passes, at one constant speed.
 
     Parameters
@@ -210,7 +214,10 @@ def slab_force_history(track, train, speed, x, *, slabs=(0,), joint=0.0, profile
     profile : HarmonicComponents, RoughnessProfile or (x, r), optional
         Rail roughness (m, downward positive), as for
         :func:`fst_ros.roughness.response.roughness_response` (with ``lambda_min``,
-        ``lambda_max``, ``f_max``, ``band``, ``periodic``, ``pad``); None: smooth rail.
+        ``lambda_max``, ``f_max``, ``band``, ``periodic``, ``pad``, ``lead_in``; the same
+        band logic and checks: a ``lambda_min`` below the profile's Nyquist wavelength, and
+        for a record zero outside its span chainages ``x`` outside ``[start - lead_in,
+        end + pad]``, are a ValueError); None: smooth rail.
     S : int, optional
         Harmonics of the smooth solution (default: chosen by its truncation estimate).
     settings : QuadratureSettings, optional
@@ -228,7 +235,7 @@ def slab_force_history(track, train, speed, x, *, slabs=(0,), joint=0.0, profile
     slabs = np.atleast_1d(np.asarray(slabs, dtype=int))
     settings = settings or QuadratureSettings(rtol=DEFAULT_RTOL)
     exc = _excitation(track, model, speed, profile, joint, lambda_min, lambda_max, f_max,
-                      periodic, pad)
+                      periodic, pad, x, lead_in)
     Fs, Fr, Ts, Tr, info = vehicle_sum(track, model, speed, x, float(joint),
                                        slab_kernel(track, slabs, settings, progress), exc=exc,
                                        band=band, S=S, settings=settings)
@@ -240,8 +247,8 @@ def slab_force_history(track, train, speed, x, *, slabs=(0,), joint=0.0, profile
 
 def bearing_force_field(track, train, speed, x, points, *, joint=0.0, profile=None,
                         lambda_min=None, lambda_max=rr.DEFAULT_LAMBDA_MAX, f_max=None,
-                        band=rr.DEFAULT_BAND, periodic=None, pad=rr.DEFAULT_PAD, S=None,
-                        settings=None):
+                        band=rr.DEFAULT_BAND, periodic=None, pad=rr.DEFAULT_PAD, lead_in=0.0,
+                        S=None, settings=None):
     """The distributed force q = k2 y2 + c2 dy2/dt on the invert at fixed points, N/m.
 
     Parameters as :func:`slab_force_history`; ``points`` (n_p,) chainages on the invert (m).
@@ -255,7 +262,7 @@ def bearing_force_field(track, train, speed, x, points, *, joint=0.0, profile=No
     speed, x = _check(speed, x)
     settings = settings or QuadratureSettings(rtol=DEFAULT_RTOL)
     exc = _excitation(track, model, speed, profile, joint, lambda_min, lambda_max, f_max,
-                      periodic, pad)
+                      periodic, pad, x, lead_in)
     pts = np.atleast_1d(np.asarray(points, dtype=float)) - float(joint)
     qs, qr = vehicle_sum(track, model, speed, x, float(joint),
                          density_kernel(track, pts, settings), exc=exc, band=band, S=S,

@@ -16,13 +16,21 @@ the continuous Fourier transform of its band-limited (sinc) interpolant, evaluat
 the lines ``k_q = 2 pi q / Lambda`` of an analysis period ``Lambda = N_s L`` (a whole number of
 slabs) that adds at least :data:`DEFAULT_PAD` m of smooth rail after the span, so that the
 response to the span is not wrapped onto it. The force over the first metres of the span is
-then the transient of a train entering the roughness (the record starts at the span's start).
-A profile whose span is already a whole number of slabs can instead be taken as periodic
-(``periodic=True``; a generated profile is).
+then the transient of a train entering the roughness (the record starts at the span's start;
+``lead_in`` m of smooth rail before it can be added to the period to report the approach).
+The lines repeat with the analysis period, so they give the record's answer only at the
+chainages ``[start - lead_in, end + pad]`` of wheelset 1: others are refused (a ValueError,
+:func:`check_chainages`), never wrapped. A profile whose span is already a whole number of
+slabs can instead be taken as periodic (``periodic=True``; a generated profile is), valid at
+every chainage, as are components. A generated profile whose samples were edited after
+generation is refused (:meth:`~fst_ros.roughness.profile.RoughnessProfile.check_components`).
 
 **Wavelength band.** Kept are the wavelengths ``lambda_min <= lambda <= lambda_max`` (defaults
 :data:`DEFAULT_LAMBDA_MIN` and :data:`DEFAULT_LAMBDA_MAX`, or the profile's Nyquist wavelength
-when that is longer) and, when ``f_max`` (Hz) is given, the frequencies ``v / lambda <= f_max``.
+when that is longer) and, when ``f_max`` (Hz) is given, the frequencies ``v / lambda <= f_max``
+(:func:`band_excitation`, shared with :mod:`fst_ros.invert`). With a roughness table the
+table's band, lambda_min and f_max are the defaults, and a request beyond them is refused
+(:func:`table_limits`); the result records what was applied.
 There is no contact filter: the contact patch's attenuation of wavelengths below about its
 length (~1 cm) is outside the default band.
 
@@ -71,6 +79,9 @@ class Excitation:
     k: np.ndarray
     R: np.ndarray
     period: float | None = None       #: m, a whole number of slabs when the lines are on it
+    #: (lo, hi) m: the chainages of wheelset 1 at which the lines give the profile's answer
+    #: (a zero-outside record; elsewhere they repeat with the period); None: everywhere
+    valid: tuple | None = None
 
 
 @dataclass
@@ -144,9 +155,19 @@ def excitation_from_components(model, components):
     return Excitation(k=k, R=R)
 
 
-def excitation_from_samples(model, profile, L, *, periodic=False, pad=DEFAULT_PAD):
+def excitation_from_samples(model, profile, L, *, periodic=False, pad=DEFAULT_PAD, lead_in=0.0):
     """:class:`Excitation` of a uniformly sampled profile (module docstring), with the
-    analysis period it is exact on. Returns (excitation, span (x_start, x_end) in m)."""
+    analysis period it is exact on. Returns (excitation, span (x_start, x_end) in m).
+
+    Zero outside its span (``periodic`` False), the period holds ``lead_in`` m of smooth
+    rail before the span and at least ``pad`` m after it (a whole number of slabs), and
+    ``excitation.valid`` is ``(x_start - lead_in, x_end + pad)``: the chainages of wheelset 1
+    where the lines are the record's answer (they repeat with the period, so beyond it the
+    answer is wrapped; :func:`check_chainages`). Periodic: valid everywhere.
+    """
+    for label, value in (('pad', pad), ('lead_in', lead_in)):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f'{label} must be finite and >= 0 m, got {value!r}')
     r = np.asarray(profile.r, dtype=float)
     r = r - r.mean()
     n = r.size
@@ -161,7 +182,7 @@ def excitation_from_samples(model, profile, L, *, periodic=False, pad=DEFAULT_PA
         keep = exc.k > 0.0
         exc.k, R = exc.k[keep], np.asarray(R)[keep]
     else:
-        n_s = int(math.ceil((profile.length + pad) / L))
+        n_s = int(math.ceil((lead_in + profile.length + pad) / L))
         period = n_s * L
         q_max = int(math.floor(period / (2.0 * profile.dx)))
         q = np.arange(1, q_max + 1)
@@ -177,7 +198,8 @@ def excitation_from_samples(model, profile, L, *, periodic=False, pad=DEFAULT_PA
             for c in range(0, q.size, 512):
                 R[c:c + 512] = np.exp(-1j * np.outer(k[c:c + 512], x)) @ r
         R *= 2.0 * profile.dx / period                  # one-sided line amplitudes
-        exc = Excitation(k=k, R=None, period=period)
+        exc = Excitation(k=k, R=None, period=period,
+                         valid=(span[0] - float(lead_in), span[1] + float(pad)))
     exc.R = R[:, None] * bloch.wheelset_phases(model.offsets, exc.k).T
     return exc, span
 
@@ -188,7 +210,7 @@ def select_band(exc, speed, lambda_min, lambda_max, f_max):
     if f_max is not None and speed > 0.0:
         k_hi = min(k_hi, 2.0 * math.pi * f_max / speed)
     keep = (exc.k <= k_hi * (1 + 1e-12)) & (exc.k >= 2.0 * math.pi / lambda_max * (1 - 1e-12))
-    return Excitation(k=exc.k[keep], R=exc.R[keep], period=exc.period)
+    return Excitation(k=exc.k[keep], R=exc.R[keep], period=exc.period, valid=exc.valid)
 
 
 def group_by_mu(k, L):
@@ -276,10 +298,10 @@ def check_table(table, track, model):
                          f'the vehicle has them at {model.offsets.tolist()} m')
 
 
-def profile_excitation(model, profile, L, *, periodic=None, pad=DEFAULT_PAD):
+def profile_excitation(model, profile, L, *, periodic=None, pad=DEFAULT_PAD, lead_in=0.0):
     """The lines of a profile met by the wheelsets: (Excitation, span (m) or None, Nyquist
-    wavelength (m, 0 for components)); ``profile`` and ``periodic`` as in
-    :func:`roughness_response`."""
+    wavelength (m, 0 for components)); ``profile``, ``periodic``, ``pad`` and ``lead_in`` as
+    in :func:`roughness_response`."""
     span = None
     if isinstance(profile, tuple):
         xs, rs = (np.asarray(a, dtype=float) for a in profile)
@@ -298,7 +320,7 @@ def profile_excitation(model, profile, L, *, periodic=None, pad=DEFAULT_PAD):
             span = (profile.x0, profile.x0 + profile.length)
         else:
             exc, span = excitation_from_samples(model, profile, L, periodic=bool(periodic),
-                                                pad=pad)
+                                                pad=pad, lead_in=lead_in)
     elif isinstance(profile, HarmonicComponents):
         nyq = 0.0
         exc = excitation_from_components(model, profile)
@@ -308,10 +330,89 @@ def profile_excitation(model, profile, L, *, periodic=None, pad=DEFAULT_PAD):
     return exc, span, nyq
 
 
+def band_excitation(model, profile, L, speed, *, lambda_min=None,
+                    lambda_max=DEFAULT_LAMBDA_MAX, f_max=None, periodic=None, pad=DEFAULT_PAD,
+                    lead_in=0.0, joint=0.0, lambda_default=DEFAULT_LAMBDA_MIN):
+    """The lines of a profile in the wavelength band, phased from the joint: the one band
+    logic of :func:`roughness_response` and the invert histories (:mod:`fst_ros.invert`).
+
+    ``lambda_min`` None takes the larger of ``lambda_default`` (m) and the profile's Nyquist
+    wavelength; an explicit ``lambda_min`` below the Nyquist wavelength, or a ``lambda_max``
+    below ``lambda_min``, is a ValueError. Kept are ``lambda_min <= lambda <= lambda_max``
+    and, with ``f_max`` (Hz), ``speed / lambda <= f_max`` (:func:`select_band`); the line
+    amplitudes are then referred to ``x - joint``.
+
+    Returns
+    -------
+    exc : Excitation
+        The lines kept; ``exc.valid`` the chainages (m) where they hold (None: everywhere).
+    span : tuple or None
+        (start, end) of a sampled profile, m.
+    used : dict
+        ``lambda_min``, ``lambda_max`` (m), ``f_max`` (Hz or None) and ``nyquist`` (m, 0 for
+        components): what was applied.
+    """
+    exc, span, nyq = profile_excitation(model, profile, L, periodic=periodic, pad=pad,
+                                        lead_in=lead_in)
+    lam_min = max(lambda_default, nyq) if lambda_min is None else float(lambda_min)
+    if lam_min < nyq * (1 - 1e-12):
+        raise ValueError(f'lambda_min {lam_min:g} m is below the profile\'s Nyquist wavelength '
+                         f'{nyq:g} m')
+    lam_max = float(lambda_max)
+    if not lam_max >= lam_min:
+        raise ValueError(f'lambda_max {lam_max:g} m is below lambda_min {lam_min:g} m: no '
+                         f'wavelength would be kept')
+    exc = select_band(exc, speed, lam_min, lam_max, f_max)
+    exc.R = exc.R * np.exp(1j * exc.k * float(joint))[:, None]    # lines in x - joint
+    return exc, span, dict(lambda_min=lam_min, lambda_max=lam_max, f_max=f_max, nyquist=nyq)
+
+
+def check_chainages(x, exc):
+    """ValueError (one line) unless every chainage ``x`` (m, of wheelset 1) is in
+    ``exc.valid`` (closed, to 1e-9 relative): outside it the lines of a zero-outside record
+    would return the answer wrapped by the analysis period."""
+    if exc.valid is None:
+        return
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    lo, hi = exc.valid
+    tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+    bad = np.flatnonzero(~((x >= lo - tol) & (x <= hi + tol)))
+    if bad.size:
+        raise ValueError(f'chainage {x[bad[0]]:g} m of wheelset 1 is outside [{lo:g}, {hi:g}] '
+                         f'm, the sampled profile\'s span with lead_in before it and pad after '
+                         f'it: its lines repeat with the analysis period {exc.period:g} m, so '
+                         f'the answer there would be wrapped (give a larger lead_in or pad, or '
+                         f'periodic=True for a profile that repeats)')
+
+
+def table_limits(table, band, lambda_min, f_max):
+    """The band (harmonics), default lambda_min (m) and f_max (Hz) of a response from a
+    roughness table: None takes the table's; a request the table cannot honour (another
+    band, a lambda_min below the table's, an f_max above it) is a one-line ValueError."""
+    if band is None:
+        band = table.band
+    elif int(band) != table.band:
+        raise ValueError(f'band {band} (coupled harmonics |p - n|) differs from the roughness '
+                         f'table\'s band {table.band}: the table holds the receptances of its '
+                         f'own band only (omit band to use it)')
+    if lambda_min is not None and float(lambda_min) < table.lambda_min * (1 - 1e-12):
+        raise ValueError(f'lambda_min {float(lambda_min):g} m is below the roughness table\'s '
+                         f'lambda_min {table.lambda_min:g} m: it holds no shorter wavelengths '
+                         f'(omit lambda_min to use the table\'s, or build a table to it)')
+    if table.f_max is not None:
+        if f_max is None:
+            f_max = table.f_max
+        elif float(f_max) > table.f_max * (1 + 1e-12):
+            raise ValueError(f'f_max {float(f_max):g} Hz is above the roughness table\'s f_max '
+                             f'{table.f_max:g} Hz: it holds no higher frequencies (omit f_max '
+                             f'to use the table\'s, or build a table to it)')
+    return int(band), float(table.lambda_min), f_max
+
+
 def roughness_response(track, train, speed, profile, *, x=None, lambda_min=None,
-                       lambda_max=DEFAULT_LAMBDA_MAX, f_max=None, band=DEFAULT_BAND,
-                       periodic=None, joint=0.0, pad=DEFAULT_PAD, parametric=True,
-                       settings=None, progress=None, table=None):
+                       lambda_max=DEFAULT_LAMBDA_MAX, f_max=None, band=None,
+                       periodic=None, joint=0.0, pad=DEFAULT_PAD, lead_in=0.0,
+                       parametric=True, settings=None, progress=None, table=None):
     """Contact force and rail displacement of every wheelset over a rough rail, one speed.
 
     Parameters
@@ -325,53 +426,76 @@ def roughness_response(track, train, speed, profile, *, x=None, lambda_min=None,
     x : array_like, optional
         Chainages of wheelset 1 (m) to report at; default: the profile's span (a sampled
         profile) or one analysis period, sampled at a twelfth of the shortest wavelength.
+        For a sampled profile zero outside its span they must lie in
+        ``[span start - lead_in, span end + pad]`` (a ValueError otherwise: its lines repeat
+        with the analysis period and would return the wrapped answer there); a periodic
+        profile and components are valid at every chainage.
     lambda_min, lambda_max : float, optional
         Wavelength band kept (m); lambda_min defaults to the larger of
-        :data:`DEFAULT_LAMBDA_MIN` and the profile's Nyquist wavelength.
+        :data:`DEFAULT_LAMBDA_MIN` (the table's lambda_min with ``table``) and the profile's
+        Nyquist wavelength; one below the Nyquist wavelength is a ValueError.
     f_max : float, optional
-        Highest excitation frequency kept (Hz).
-    band : int
-        Harmonics coupled by the slab joints, |p - n| <= band.
+        Highest excitation frequency kept (Hz); default none (the table's with ``table``).
+    band : int, optional
+        Harmonics coupled by the slab joints, |p - n| <= band (default :data:`DEFAULT_BAND`,
+        the table's with ``table``).
     periodic : bool, optional
         Take a sampled profile as periodic (default: True for a generated profile that holds
         its components, else False: zero outside its span).
     joint : float
         Chainage of a slab joint (m).
+    pad, lead_in : float
+        Smooth rail (m) after and before the span of a zero-outside sampled profile in its
+        analysis period (a whole number of slabs, at least ``lead_in + span + pad``): the
+        chainages reported on may reach ``lead_in`` before the span and ``pad`` after it.
+        A wheelset ``|a|`` m behind wheelset 1 has only ``pad - |a|`` m of smooth rail after
+        the previous period's span: for a long train make pad the decay length
+        (:data:`DEFAULT_PAD`) plus the train's length.
     parametric : bool
         Also compute the smooth-rail (static + slab joint) force (the totals).
     table : RoughnessTable, optional
         Interpolate H(v, mu) from this table (:mod:`fst_ros.roughness.table`: the phase
-        modification below its crossover speed) instead of solving each mu directly; its band
-        and lambda_min then apply.
+        modification below its crossover speed) instead of solving each mu directly. The
+        table holds one band, wavelengths down to its lambda_min and frequencies up to its
+        f_max: ``band``, ``lambda_min`` and ``f_max`` left None take the table's; an
+        explicit ``band`` other than the table's, ``lambda_min`` below its or ``f_max``
+        above its is a ValueError naming both (:func:`table_limits`).
 
     Returns
     -------
     RoughnessResponse
-        ``force`` / ``rail`` (roughness part), ``total_force`` / ``total_rail``, over ``x``.
+        ``force`` / ``rail`` (roughness part), ``total_force`` / ``total_rail``, over ``x``;
+        ``band`` and ``f_max`` the wavelength band and frequency limit applied; ``info``
+        records ``band`` (harmonics), ``lambda_min``, ``lambda_max`` (m), ``f_max`` (Hz),
+        ``nyquist`` (m), ``table`` (the table's band, lambda_min and f_max, or None),
+        ``valid_x`` (the chainage range, m, or None: everywhere), ``period``, ``span``,
+        ``n_lines``.
     """
     model = VehicleModel.from_params(train)
     speed = float(speed)
     if not (math.isfinite(speed) and speed >= 0.0):
         raise ValueError(f'speed must be finite and >= 0 m/s, got {speed}')
     L = track.L
-    exc, span, nyq = profile_excitation(model, profile, L, periodic=periodic, pad=pad)
-    lam_min = max(DEFAULT_LAMBDA_MIN, nyq) if lambda_min is None else float(lambda_min)
-    if lam_min < nyq * (1 - 1e-12):
-        raise ValueError(f'lambda_min {lam_min:g} m is below the profile\'s Nyquist wavelength '
-                         f'{nyq:g} m')
     receptance = None
     method = 'periodic-fourier'
+    lam_default = DEFAULT_LAMBDA_MIN
+    table_info = None
     if table is not None:
         check_table(table, track, model)
-        band = table.band
-        lam_min = max(lam_min, table.lambda_min)
-        if table.f_max is not None:
-            f_max = table.f_max if f_max is None else min(f_max, table.f_max)
+        band, lam_default, f_max = table_limits(table, band, lambda_min, f_max)
+        table_info = dict(band=table.band, lambda_min=table.lambda_min, f_max=table.f_max)
         method = ('phase-modification' if speed < table.v_crossover
                   else 'periodic-fourier table')
         receptance = table_receptance(table, speed)
-    exc = select_band(exc, speed, lam_min, float(lambda_max), f_max)
-    exc.R = exc.R * np.exp(1j * exc.k * float(joint))[:, None]    # lines in x - joint
+    band = DEFAULT_BAND if band is None else int(band)
+    exc, span, used = band_excitation(model, profile, L, speed, lambda_min=lambda_min,
+                                      lambda_max=lambda_max, f_max=f_max, periodic=periodic,
+                                      pad=pad, lead_in=lead_in, joint=joint,
+                                      lambda_default=lam_default)
+    lam_min, lam_max = used['lambda_min'], used['lambda_max']
+    if x is not None:
+        x = np.asarray(x, dtype=float)
+        check_chainages(x, exc)
     F, Y, Z = solve_lines(track, model, speed, exc, band=band, settings=settings,
                           progress=progress, receptance=receptance)[:3]
     nb = 2 * band + 1
@@ -381,7 +505,7 @@ def roughness_response(track, train, speed, profile, *, x=None, lambda_min=None,
     values = None
     if x is None:
         if span is None:
-            span = (0.0, exc.period or max(L, 2.0 * float(lambda_max)))
+            span = (0.0, exc.period or max(L, 2.0 * lam_max))
         k_top = (float(exc.k.max()) if exc.k.size else 2.0 * math.pi / lam_min)
         k_top += 2.0 * math.pi * band / L
         step = 2.0 * math.pi / k_top / 12.0
@@ -406,8 +530,10 @@ def roughness_response(track, train, speed, profile, *, x=None, lambda_min=None,
         speed=speed, L=L, joint=float(joint), offsets=model.offsets.copy(),
         static_loads=model.static_loads.copy(), x=x, force=force, rail=rail, wheelset=wheel,
         roughness=r_met, parametric_force=pf_force, parametric_rail=pf_rail,
-        band=(lam_min, float(lambda_max)), f_max=f_max, method=method,
-        info=dict(n_lines=int(exc.k.size), period=exc.period, span=span))
+        band=(lam_min, lam_max), f_max=f_max, method=method,
+        info=dict(n_lines=int(exc.k.size), period=exc.period, span=span, band=band,
+                  lambda_min=lam_min, lambda_max=lam_max, f_max=f_max, nyquist=used['nyquist'],
+                  table=table_info, valid_x=exc.valid))
 
 
 def polygon_response(track, train, speed, polygon, *, wheelsets=None, x=None, joint=0.0,

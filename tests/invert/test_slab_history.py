@@ -128,3 +128,28 @@ def test_the_distributed_force_integrates_to_the_slab_force(track):
     Fr = 0.5 * track.L * wg @ qr
     assert np.abs(Fs - h.smooth[0]).max() < 3e-9 * h.smooth.max()
     assert np.abs(Fr - h.roughness[0]).max() < 6e-8 * np.abs(h.roughness).max()
+
+
+def _zero_outside_record():
+    """A record [0, 12) m, zero outside (analysis period 72 m: valid chainages [0, 72] m)."""
+    from fst_ros.roughness.profile import RoughnessProfile
+    x = np.arange(120) * 0.1
+    return RoughnessProfile(x0=0.0, dx=0.1, r=1e-5 * np.sin(2 * math.pi * x / 1.5))
+
+
+def test_history_checks_the_band_as_the_roughness_response(track):
+    """The band logic is roughness_response's (one function): a lambda_min below the
+    profile's Nyquist wavelength is refused (it used to be kept: lines of no sample), and
+    chainages where the record's lines would wrap are refused. At speed 0 for speed: before
+    the fix neither raised, and returned at once."""
+    from fst_ros.invert.history import bearing_force_field
+    veh = VehicleParams.reference()
+    rec = _zero_outside_record()
+    with pytest.raises(ValueError, match=r"lambda_min 0\.1 m is below the profile's Nyquist "
+                                         r"wavelength 0\.2 m") as err:
+        slab_force_history(track, veh, 0.0, [1.0], profile=rec, lambda_min=0.1)
+    assert '\n' not in str(err.value)
+    with pytest.raises(ValueError, match=r'outside .*\[0, 72\] m'):
+        slab_force_history(track, veh, 0.0, [1.0, 80.0], profile=rec)
+    with pytest.raises(ValueError, match=r'outside .*\[-6, 72\] m'):
+        bearing_force_field(track, veh, 0.0, [-7.0], [1.0], profile=rec, lead_in=6.0)

@@ -182,8 +182,10 @@ def test_sampled_profile_is_zero_outside_its_span(track):
     # (sinc) interpolant has the tails of its ends (4e-4 here), the periodic one none
     on = slice(0, None, 2)
     assert np.abs(a.roughness[:, on] - b.roughness[:, on]).max() < 1e-9 * np.abs(b.roughness).max()
+    # the approach: 40 m of smooth rail before the record in its analysis period (without
+    # lead_in these chainages are refused: the lines would give the wrapped answer)
     before = roughness_response(track, veh, V60, long, x=np.linspace(-40.0, -30.0, 51),
-                                periodic=False, lambda_min=0.2, lambda_max=1e3)
+                                periodic=False, lambda_min=0.2, lambda_max=1e3, lead_in=40.0)
     assert np.abs(before.force).max() < 1e-3 * scale
 
 
