@@ -49,7 +49,7 @@ from fst_ros.roughness.force_spectrum import force_psd
 from fst_ros.roughness.path import QS_FLAG_FRACTION
 from fst_ros.roughness.profile import read_profile_csv
 from fst_ros.roughness.report import PER_WAVELENGTH, periodogram, record_positions
-from fst_ros.roughness.response import (DEFAULT_LAMBDA_MAX, DEFAULT_LAMBDA_MIN,
+from fst_ros.roughness.response import (DEFAULT_LAMBDA_MAX, DEFAULT_LAMBDA_MIN, DEFAULT_PAD,
                                         roughness_response)
 from fst_ros.roughness.spectra import STANDARD_SPECTRA, generate_profile, spectrum
 from fst_ros.roughness.table import DEFAULT_F_MAX as TABLE_F_MAX
@@ -229,7 +229,9 @@ def prepare(opts):
         lam_hi = opts.lambda_max
         # every wheelset crosses the span; the record is a whole number of slabs
         n_s = math.ceil((prof.length + offsets.max() - offsets.min()) / L - 1e-9)
+        # the record must lie where the lines hold: at most pad after the span (a long train)
         case.update(profile=prof, record=(prof.x0, n_s * L), n_slabs=n_s, n_mu=None,
+                    pad=max(DEFAULT_PAD, n_s * L - prof.length),
                     source=dict(kind='profile', file=str(opts.profile), x0_m=prof.x0,
                                 dx_m=prof.dx, samples=int(prof.r.size),
                                 span_m=[prof.x0, prof.x0 + prof.length],
@@ -330,7 +332,8 @@ def run_speed(case, kmh, no_progress):
     t0 = time.perf_counter()
     res = roughness_response(case['track'], case['train'], v, case['profile'], x=x,
                              lambda_min=lam_lo, lambda_max=lam_hi, f_max=case['f_max'],
-                             joint=case['joint'], progress=progress)
+                             joint=case['joint'], pad=case.get('pad', DEFAULT_PAD),
+                             progress=progress)
     t_res = time.perf_counter() - t0
     bar.close()
     out = dict(kmh=kmh, res=res, pgram=periodogram(res), t_res=t_res, expected=None, t_psd=0.0)

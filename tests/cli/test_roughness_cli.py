@@ -193,6 +193,33 @@ def test_documented_profile_run(tmp_path):
     assert 'expected_level_1_dB' not in _columns(out / 'third_octaves_80kmh.csv')
 
 
+def test_a_long_trains_profile_record_lies_where_the_lines_hold(tmp_path):
+    """A 12 m measured profile under a 5-car train (87 m of wheelsets): the record (whole
+    slabs until the last wheelset leaves the span) ends 90 m after the span, beyond the
+    default pad of 60 m where the response refuses chainages (its lines would wrap): the
+    command gives the response a pad covering it."""
+    from fst_ros.roughness import response as rr
+    from fst_ros.roughness.report import record_positions
+    from fst_ros.vehicle.params import TrainParams
+    from fst_ros.vehicle.train import VehicleModel
+    prof = generate_profile(spectrum('cnossos-average'), 12.0, 0.25, lambda_min=0.5,
+                            lambda_max=2.0, seed=5)
+    path = prof.to_csv(tmp_path / 'measured.csv')
+    yaml = tmp_path / 'train5.yaml'
+    yaml.write_text((CONFIG / 'train_reference.yaml').read_text()
+                    .replace('n_cars: 1 ', 'n_cars: 5 '))
+    opts = cli.build_parser().parse_args(['--profile', str(path), '--train', str(yaml),
+                                          '--speed', '80', '--out', str(tmp_path / 'o')])
+    case = cli.prepare(opts)
+    model = VehicleModel.from_params(TrainParams.from_yaml(yaml))
+    assert model.n_wheelsets == 20
+    x = record_positions(case['record'][0], case['record'][1], 0.5, case['track'].L)
+    assert x[-1] > prof.x0 + prof.length + rr.DEFAULT_PAD
+    exc, _ = rr.excitation_from_samples(model, prof, case['track'].L,
+                                        pad=case.get('pad', rr.DEFAULT_PAD))
+    rr.check_chainages(x, exc)                      # no ValueError: every x is valid
+
+
 @pytest.mark.slow
 def test_documented_default_run(tmp_path):
     """ISO 3095 at the full default band, 60 m, half vehicle (measured 34 s wall)."""
