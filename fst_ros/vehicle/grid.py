@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -119,13 +121,25 @@ class SpeedGridTable:
 
 
 def write_table_file(path, header, **arrays):
-    """Write ``header`` (JSON) and the arrays to ``path`` (.npz), atomically; returns the path."""
+    """Write ``header`` (JSON) and the arrays to ``path`` (.npz), atomically; returns the path.
+
+    The file is written to a temporary of this writer's own in the same directory
+    (``.<name>.<random>.partial``) and renamed over ``path``: a reader sees the old file or
+    the whole new one, and two processes writing one cache entry at once (two nodes, two
+    test workers) leave one writer's whole file, never their interleaved bytes. A failed
+    write removes its temporary.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + '.partial')
-    with open(tmp, 'wb') as fh:
-        np.savez(fh, header=np.array(json.dumps(header, sort_keys=True)), **arrays)
-    tmp.replace(path)
+    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.partial', dir=path.parent)
+    try:
+        with os.fdopen(fd, 'wb') as fh:
+            np.savez(fh, header=np.array(json.dumps(header, sort_keys=True)), **arrays)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
 
 

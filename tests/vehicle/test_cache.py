@@ -132,3 +132,29 @@ def test_a_section_key_covers_every_vehicle_parameter():
         if isinstance(value, float):
             assert key(half.replace(**{f.name: 1.5 * value})) != base, f.name
     assert key(half.replace(kH=1.0e9)) != base
+
+
+def _write_many(path, value, n):
+    from fst_ros.vehicle.grid import write_table_file
+    for _ in range(n):
+        write_table_file(path, {'value': value}, data=np.full(200_000, float(value)))
+
+
+def test_concurrent_writers_of_one_cache_entry_leave_a_whole_file(tmp_path):
+    """Two processes building the same table into one cache (two nodes, two test workers)
+    wrote through the same temporary name: their bytes interleaved and the entry could be
+    corrupt. Each writer has a temporary of its own; the entry is always one writer's."""
+    import multiprocessing
+
+    from fst_ros.vehicle.grid import read_table_file
+    path = tmp_path / 'entry.npz'
+    ctx = multiprocessing.get_context('spawn')
+    procs = [ctx.Process(target=_write_many, args=(path, value, 40)) for value in (1, 2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(timeout=120)
+    assert [p.exitcode for p in procs] == [0, 0]
+    arrays, header = read_table_file(path, ['data'])
+    assert header['value'] in (1, 2) and np.all(arrays['data'] == header['value'])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['entry.npz']
