@@ -1,6 +1,6 @@
 # fst_ros: the two set-up commands (see README.md).
 #   make demo   - the main job
-#   make test   - the whole test suite
+#   make test   - the whole test suite (scripts/run_tests.sh: in parallel, then the serial tests)
 # Both create or reuse the virtual environment .venv (scripts/bootstrap_env.sh); the tests
 # also install the optional extra fst_ros[dask] (requirements/lock-dask.txt).
 FST_VENV ?= $(CURDIR)/.venv
@@ -17,4 +17,4 @@ demo: env
 
 test:
 	@FST_EXTRAS=dask scripts/bootstrap_env.sh
-	@$(PY) -m pytest $(PYTEST_ARGS)
+	@scripts/run_tests.sh $(PYTEST_ARGS)

@@ -23,7 +23,11 @@ HERMETIC_DIRS = {'FST_ROS_CACHE': 'cache/fst_ros/tables', 'ROS_HOME': 'ros',
                  'ROS_LOG_DIR': 'ros/log', 'MPLCONFIGDIR': 'matplotlib',
                  'XDG_CACHE_HOME': 'cache', 'DASK_TEMPORARY_DIRECTORY': 'dask',
                  'DASK_CONFIG': 'dask-config'}
-SCRATCH = Path(tempfile.mkdtemp(prefix='fst_ros_tests_'))
+#: a pytest-xdist worker shares the scratch directory (and so the table cache: what one worker
+#: builds the other reads) of the controller that started it, which owns and removes it
+_INHERITED = os.environ.get('FST_ROS_TEST_SCRATCH') if os.environ.get('PYTEST_XDIST_WORKER') \
+    else None
+SCRATCH = Path(_INHERITED or tempfile.mkdtemp(prefix='fst_ros_tests_'))
 os.environ['FST_ROS_TEST_SCRATCH'] = str(SCRATCH)
 for _var, _sub in HERMETIC_DIRS.items():
     (SCRATCH / _sub).mkdir(parents=True, exist_ok=True)
@@ -31,8 +35,74 @@ for _var, _sub in HERMETIC_DIRS.items():
 
 
 def pytest_unconfigure(config):
-    """Remove the session's scratch directory (cache, logs)."""
-    shutil.rmtree(SCRATCH, ignore_errors=True)
+    """Remove the session's scratch directory (cache, logs), in the process that made it."""
+    if _INHERITED is None:
+        shutil.rmtree(SCRATCH, ignore_errors=True)
+
+
+#: fixtures of tests that talk DDS to live nodes, whose timing another test's load could change
+LIVE_DDS_FIXTURES = ('ros_domain_id', 'ros_domain_id_factory')
+
+
+#: the longest test files first (seconds in one serial run of the suite on 2 loaded cores: only
+#: the order matters), so that the parallel phase does not end on one long file
+LONGEST_FILES = {
+    'tests/test_documented_commands.py': 232,
+    'tests/timedomain/test_fe_vs_frequency_domain.py': 226,
+    'tests/timedomain/test_fe_roughness_vs_frequency_domain.py': 196,
+    'tests/predict/test_replay.py': 175,
+    'tests/cli/test_roughness_speed_profile.py': 173,
+    'tests/timedomain/test_fe_train_vs_frequency_domain.py': 115,
+    'tests/timedomain/test_fe_dynamic.py': 106,
+    'tests/timedomain/test_fe_train_braking.py': 95,
+    'tests/timedomain/test_fe_roughness_braking.py': 84,
+    'tests/compute/test_compute_cli.py': 59,
+    'tests/cli/test_invert_cli.py': 57,
+    'tests/timedomain/test_fe_train.py': 57,
+    'tests/timedomain/test_fe_convergence.py': 41,
+    'tests/cli/test_roughness_cli.py': 40,
+    'tests/roughness/test_roughness_table_online.py': 37,
+    'tests/test_demo.py': 34,
+}
+#: fixture scopes whose value a worker builds once for the tests that share it
+SHARED_SCOPES = ('class', 'module', 'package')
+
+
+def _shares_a_fixture(item):
+    """True when the test uses a class-, module- or package-scoped fixture (pytest's record of
+    the test's fixtures, ``item._fixtureinfo``: no public API lists their scopes)."""
+    defs = getattr(item, '_fixtureinfo', None)
+    if defs is None:
+        return False
+    return any(d[-1].scope in SHARED_SCOPES for d in defs.name2fixturedefs.values() if d)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Order and group the tests for scripts/run_tests.sh (``make test``).
+
+    - ``serial``: every test that talks DDS to live nodes (a ``ros_domain_id`` fixture or the
+      ``ros`` marker); the others run on every core (pytest-xdist), these afterwards, one at a
+      time, on a machine no other test loads.
+    - ``xdist_group``: the tests of a file that share a class-, module- or package-scoped
+      fixture (an FE run, a table) go to one worker, which builds it once
+      (``--dist loadgroup``); every other test is scheduled on its own.
+    - The files of :data:`LONGEST_FILES` come first, longest first; each file's tests stay
+      together and in their order.
+    """
+    first = {}
+    for i, item in enumerate(items):
+        path = item.nodeid.split('::')[0]
+        first.setdefault(path, i)
+        if item.get_closest_marker('ros') or set(LIVE_DDS_FIXTURES) & set(item.fixturenames):
+            item.add_marker(pytest.mark.serial)
+        if _shares_a_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(path))
+
+    def order(item):
+        path = item.nodeid.split('::')[0]
+        return (-LONGEST_FILES.get(path, 0.0), first[path])
+    items.sort(key=order)
 
 
 def _reserve_domain_id():
