@@ -6,6 +6,7 @@ whichever came first on the path (``tests/vehicle/conftest.py`` when that direct
 first) and a subset of the suite then fails to collect. Shared values live in fixtures or are
 computed where they are used.
 """
+import os
 import re
 import subprocess
 import sys
@@ -31,3 +32,37 @@ def test_every_directory_collects_with_its_conftest_first():
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert re.search(r'^\d+ tests collected', run.stdout, re.M), run.stdout[-500:]
+
+
+def _run_tests(*args):
+    return subprocess.run(['bash', str(TESTS.parent / 'scripts' / 'run_tests.sh'), *args,
+                           '-p', 'no:cacheprovider', '-q'], cwd=TESTS.parent,
+                          env={**os.environ, 'FST_VENV': str(Path(sys.executable).parents[1]),
+                               'FST_TEST_WORKERS': '2'},
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_run_tests_runs_a_subset_in_both_phases():
+    """The README's ``scripts/run_tests.sh tests/vehicle tests/invert`` form, on a subset that
+    has tests in the parallel phase and none in the serial one (exit 0), and on one that
+    selects nothing in either (pytest's exit 5)."""
+    run = _run_tests('tests/test_suite_layout.py', '-k', 'imports_a_conftest')
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    assert re.search(r'^1 passed', run.stdout, re.M), run.stdout[-1000:]
+    phases = re.search(r'^run_tests: parallel phase \d+ s \(exit 0\), serial phase \d+ s '
+                       r'\(exit 5\)', run.stdout, re.M)
+    assert phases, run.stdout[-1000:]
+    none = _run_tests('tests/test_suite_layout.py', '-k', 'no_such_test')
+    assert none.returncode == 5, none.stdout[-1000:]
+
+
+def test_live_dds_tests_are_serial_and_no_others():
+    """The marker scripts/run_tests.sh relies on: the tests with a ros_domain_id fixture (or
+    the ros marker) are serial, and only they."""
+    run = subprocess.run([sys.executable, '-m', 'pytest', '--collect-only', '-q',
+                          '-p', 'no:cacheprovider', '-m', 'serial', 'tests/ros/test_dds.py',
+                          'tests/vehicle/test_cache.py'], cwd=TESTS.parent,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-2000:]
+    ids = [line for line in run.stdout.splitlines() if '::' in line]
+    assert ids and all(i.startswith('tests/ros/test_dds.py') for i in ids)
