@@ -24,9 +24,11 @@ HERMETIC_DIRS = {'FST_ROS_CACHE': 'cache/fst_ros/tables', 'ROS_HOME': 'ros',
                  'XDG_CACHE_HOME': 'cache', 'DASK_TEMPORARY_DIRECTORY': 'dask',
                  'DASK_CONFIG': 'dask-config'}
 #: a pytest-xdist worker shares the scratch directory (and so the table cache: what one worker
-#: builds the other reads) of the controller that started it, which owns and removes it
-_INHERITED = os.environ.get('FST_ROS_TEST_SCRATCH') if os.environ.get('PYTEST_XDIST_WORKER') \
-    else None
+#: builds the other reads) of the controller that started it, which owns and removes it; so
+#: do both phases of scripts/run_tests.sh (FST_ROS_TEST_SCRATCH_SHARED=1: the script owns it)
+_INHERITED = os.environ.get('FST_ROS_TEST_SCRATCH') \
+    if os.environ.get('PYTEST_XDIST_WORKER') or os.environ.get('FST_ROS_TEST_SCRATCH_SHARED') \
+    == '1' else None
 SCRATCH = Path(_INHERITED or tempfile.mkdtemp(prefix='fst_ros_tests_'))
 os.environ['FST_ROS_TEST_SCRATCH'] = str(SCRATCH)
 for _var, _sub in HERMETIC_DIRS.items():
