@@ -24,12 +24,10 @@ export FST_ROS_TEST_SCRATCH=$scratch FST_ROS_TEST_SCRATCH_SHARED=1
 t0=$(date +%s)
 "$py" -m pytest -n "$workers" --dist loadgroup --no-loadscope-reorder -m 'not serial' "$@"
 parallel=$?
-t1=$(date +%s)
+echo "run_tests: parallel phase $(($(date +%s) - t0)) s (exit $parallel); the serial phase next"
+# last, so that pytest's summary of the serial phase closes the output
 "$py" -m pytest -p no:xdist -m serial "$@"
 serial=$?
-t2=$(date +%s)
-echo "run_tests: parallel phase $((t1 - t0)) s (exit $parallel), serial phase $((t2 - t1)) s" \
-     "(exit $serial), $((t2 - t0)) s in all"
 for rc in "$parallel" "$serial"; do
   case "$rc" in 0|5) ;; *) exit "$rc" ;; esac
 done

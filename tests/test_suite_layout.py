@@ -48,10 +48,12 @@ def test_run_tests_runs_a_subset_in_both_phases():
     selects nothing in either (pytest's exit 5)."""
     run = _run_tests('tests/test_suite_layout.py', '-k', 'imports_a_conftest')
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
-    assert re.search(r'^1 passed', run.stdout, re.M), run.stdout[-1000:]
-    phases = re.search(r'^run_tests: parallel phase \d+ s \(exit 0\), serial phase \d+ s '
-                       r'\(exit 5\)', run.stdout, re.M)
-    assert phases, run.stdout[-1000:]
+    assert re.search(r'^1 passed in', run.stdout, re.M), run.stdout[-1000:]
+    assert re.search(r'^run_tests: parallel phase \d+ s \(exit 0\); the serial phase next$',
+                     run.stdout, re.M), run.stdout[-1000:]
+    # the serial phase's summary closes the output (CI reads the runner's closing line)
+    assert re.fullmatch(r'4 deselected in [\d.]+s', run.stdout.strip().splitlines()[-1]), \
+        run.stdout[-1000:]
     none = _run_tests('tests/test_suite_layout.py', '-k', 'no_such_test')
     assert none.returncode == 5, none.stdout[-1000:]
 
