@@ -37,7 +37,9 @@ HEADER = 'chainage_m,roughness_m'
 #: above this |r| (m) a CSV value is taken for a unit mistake (mm or um written as m)
 MAX_ROUGHNESS_M = 0.01
 
-#: bound on the (points x harmonics) block evaluated at once by RoughnessProfile.evaluate
+#: bound on the (points x lines) block evaluated at once by RoughnessProfile.evaluate and
+#: HarmonicComponents.evaluate: 2e6 elements, 32 MB of complex exponentials or 16 MB per
+#: float64 temporary (72k points x 36k lines at once would be 20 GB per temporary)
 _CHUNK_ELEMENTS = 2_000_000
 
 
@@ -66,12 +68,28 @@ class HarmonicComponents:
     def evaluate(self, x, nu=0):
         """The sum of cosines or its ``nu``-th derivative at chainages ``x`` (m).
 
-        Returns m, m/m or 1/m for nu = 0, 1, 2 (same shape as ``x``).
+        Returns m, m/m or 1/m for nu = 0, 1, 2 (same shape as ``x``). Evaluated in blocks of
+        at most :data:`_CHUNK_ELEMENTS` (points x lines), each point's sum over the lines as
+        one row: the same values as all at once, bit for bit.
         """
+        _check_nu(nu)
         x = np.asarray(x, dtype=float)
-        arg = np.multiply.outer(x, self.k) + self.phase
-        d = {0: np.cos(arg), 1: -np.sin(arg), 2: -np.cos(arg)}[_check_nu(nu)]
-        return (d * self.amplitude * self.k ** nu).sum(axis=-1)
+        flat = x.ravel()
+        out = np.empty(flat.size)
+        step = max(1, _CHUNK_ELEMENTS // max(self.k.size, 1))
+        scale = self.k ** nu
+        for i in range(0, flat.size, step):
+            # in place: d = +-cos or -sin of the phases, times the amplitude, times k^nu
+            d = np.multiply.outer(flat[i:i + step], self.k)
+            d += self.phase
+            (np.sin if nu == 1 else np.cos)(d, out=d)
+            if nu:
+                np.negative(d, out=d)
+            d *= self.amplitude
+            d *= scale
+            out[i:i + step] = d.sum(axis=-1)
+            del d                                   # before the next block is allocated
+        return out.reshape(x.shape)[()]
 
     @property
     def variance(self):

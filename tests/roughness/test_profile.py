@@ -1,11 +1,13 @@
 """Roughness profiles: CSV input and its errors, band-limited interpolation, wheel polygon."""
 import math
+import tracemalloc
 
 import numpy as np
 import pytest
 
-from fst_ros.roughness.profile import (ProfileError, RoughnessProfile, WheelPolygon,
-                                       harmonic_components, read_profile_csv)
+from fst_ros.roughness import profile as profile_module
+from fst_ros.roughness.profile import (HarmonicComponents, ProfileError, RoughnessProfile,
+                                       WheelPolygon, harmonic_components, read_profile_csv)
 
 L, N = 8.0, 256                      # period (m), samples
 DX = L / N
@@ -193,3 +195,46 @@ def test_wheel_polygon_by_hand():
                                atol=1e-15)
     with pytest.raises(ProfileError, match='order'):
         WheelPolygon(order=0, amplitude=1e-5)
+
+
+def _random_components(n_lines, seed=3):
+    rng = np.random.default_rng(seed)
+    return HarmonicComponents(k=rng.uniform(2 * np.pi / 4.0, 2 * np.pi / 0.1, n_lines),
+                              amplitude=rng.uniform(0.0, 1e-5, n_lines),
+                              phase=rng.uniform(0.0, 2 * np.pi, n_lines))
+
+
+def test_harmonic_components_evaluate_in_blocks_bit_for_bit(monkeypatch):
+    """Blocks of points give exactly the values of all points at once (each point's sum over
+    the lines is one row either way), for every derivative and any shape of x."""
+    comps = _random_components(300)
+    x = np.random.default_rng(4).uniform(-20.0, 380.0, (7, 13))
+    whole = [comps.evaluate(x, nu) for nu in (0, 1, 2)]
+    assert whole[0].shape == (7, 13)
+    monkeypatch.setattr(profile_module, '_CHUNK_ELEMENTS', 5 * 300 + 17)   # 5 points a block
+    for nu in (0, 1, 2):
+        assert np.array_equal(comps.evaluate(x, nu), whole[nu])
+    # by hand at one point, and a scalar stays a scalar
+    x0 = 3.7
+    want = np.sum(comps.amplitude * np.cos(comps.k * x0 + comps.phase))
+    assert comps.evaluate(x0) == pytest.approx(want, rel=1e-12, abs=1e-20)
+    assert np.ndim(comps.evaluate(x0)) == 0
+    with pytest.raises(ProfileError, match='nu=3'):
+        comps.evaluate(x, nu=3)
+
+
+def test_harmonic_components_evaluate_in_bounded_memory():
+    """4000 points x 2500 lines: one (points x lines) float64 array is 80 MB and the
+    evaluation all at once peaked at 320 MB (measured); in blocks of _CHUNK_ELEMENTS, formed
+    in place, the peak is one block (measured 16.2 MB for a 16 MB block)."""
+    comps = _random_components(2500)
+    x = np.linspace(0.0, 360.0, 4000)
+    tracemalloc.start()
+    try:
+        r = comps.evaluate(x, nu=2)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    block = profile_module._CHUNK_ELEMENTS * 8
+    assert peak < 2 * block + 2 * x.nbytes
+    assert r.shape == x.shape and np.all(np.isfinite(r))
