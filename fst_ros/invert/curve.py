@@ -29,7 +29,8 @@ from fst_ros.invert.bearing import slab_force_density
 from fst_ros.invert.uniform import transmissibility
 from fst_ros.track import periodic_fourier as pf
 from fst_ros.track.cross import _GAUSS, SPAN_CAP, _lagrange, assemble
-from fst_ros.track.quadrature import NODES, W_KRONROD, integrate_real_line, t_of_xi, xi_of_t
+from fst_ros.track.quadrature import (NODES, W_KRONROD, PanelNorm, integrate_real_line, t_of_xi,
+                                      xi_of_t)
 
 #: quadrature tolerance of a passage curve, relative to its largest value
 DEFAULT_RTOL = 1e-6
@@ -159,9 +160,9 @@ def passage_curve(track, speed, force, offsets, s0, ds, n_s, settings=None):
             gauss[tail[:, None], 0, at[None, :]] = bound[:, None]
         return kron, gauss
 
-    def norm(abs_err, value):
-        ref = float(np.abs(value[0]).max()) or 1.0
-        return abs_err[:, 0].max(axis=1) / ref
+    # the largest error of Phi per panel relative to max |Phi| (one number kept per panel)
+    norm = PanelNorm(reduce=lambda abs_err: abs_err[:, 0].max(axis=1),
+                     scale=lambda value: float(np.abs(value[0]).max()) or 1.0)
 
     res = integrate_real_line(panel_func, breaks, scale=X, tol=settings.rtol, error_norm=norm,
                               max_nodes=settings.max_nodes)

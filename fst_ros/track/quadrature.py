@@ -9,10 +9,16 @@ core |xi| < X and algebraic in the tails, where integrands decaying like ``xi^-4
 become smooth functions of t vanishing at t = +-1. Panels are refined by bisection in t until
 the sum of the per-panel error estimates |K15 - G7| (a conservative estimate of the Kronrod
 result's error) is below the requested tolerance.
+
+Memory: the Kronrod sums of every output are kept per panel (a split panel's are replaced by
+its halves'), the error estimate only as one number per panel (:class:`PanelNorm`): a pass
+holds about twice ``n_panels x outputs`` complex values (the old and the new panel set at a
+refinement step) plus one batch of the integrand's own arrays.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -35,11 +41,39 @@ _wg_full[1::2] = _WG
 W_GAUSS = np.concatenate([_wg_full[:-1], _wg_full[::-1]])
 
 
-def relative_max_norm(abs_err, value):
-    """Error norm of vector outputs: per panel, the largest absolute error over all outputs
-    relative to the largest modulus of the current integral (an ``error_norm``)."""
+@dataclass(frozen=True)
+class PanelNorm:
+    """An ``error_norm`` that separates into a per-panel reduction and a scale of the integral.
+
+    ``norm(abs_err, value) = reduce(abs_err) / scale(value)``: ``reduce`` maps the absolute
+    errors ``(n_panels,) + out_shape`` to one non-negative number per panel (units of the
+    outputs) and does not depend on the integral; ``scale`` maps the current integral
+    (``out_shape``) to a positive number. :func:`integrate_real_line` then stores only the
+    reduced error of each panel, when it is evaluated, and divides by the scale of the
+    current integral at every step: the same panel errors as the full norm, exactly.
+    """
+
+    reduce: Callable[[np.ndarray], np.ndarray]
+    scale: Callable[[np.ndarray], float]
+
+    def __call__(self, abs_err, value):
+        return self.reduce(abs_err) / self.scale(value)
+
+
+def _max_per_panel(abs_err):
+    """Largest absolute error of each panel over all outputs, (n_panels,)."""
+    return abs_err.reshape(abs_err.shape[0], -1).max(axis=1)
+
+
+def _max_modulus(value):
+    """Largest modulus of the integral over all outputs (1 if the integral is 0)."""
     ref = np.abs(value).max()
-    return abs_err.reshape(abs_err.shape[0], -1).max(axis=1) / (ref if ref > 0 else 1.0)
+    return ref if ref > 0 else 1.0
+
+
+#: Error norm of vector outputs: per panel, the largest absolute error over all outputs
+#: relative to the largest modulus of the current integral (a :class:`PanelNorm`).
+relative_max_norm = PanelNorm(reduce=_max_per_panel, scale=_max_modulus)
 
 
 def xi_of_t(t, scale):
@@ -98,9 +132,14 @@ def integrate_real_line(panel_func, xi_breaks, *, scale, tol, error_norm, max_no
         Scale X of the map ``xi = X t / (1 - t^2)`` (same unit as xi).
     tol : float
         Tolerance on the summed panel errors, measured with ``error_norm``.
-    error_norm : callable
-        ``error_norm(abs_err, value)`` maps a per-panel absolute error array of shape
-        ``(n_panels,) + out_shape`` (and the current integral) to per-panel scalars.
+    error_norm : PanelNorm or callable
+        ``error_norm(abs_err, value)`` maps the per-panel absolute errors ``|K15 - G7|`` of
+        shape ``(n_panels,) + out_shape`` (and the current integral) to per-panel scalars.
+        A :class:`PanelNorm` (e.g. :data:`relative_max_norm`) is reduced to one error per
+        panel as soon as the panel is evaluated (``reduce``, in the outputs' units: for
+        :data:`relative_max_norm` the panel's largest absolute error over all outputs) and
+        divided by ``scale`` of the current integral at every step; any other callable
+        keeps the full error arrays of all panels (memory ``n_panels x outputs`` more).
     progress : callable, optional
         Called as ``progress(n_nodes)`` after each batch.
 
@@ -108,19 +147,23 @@ def integrate_real_line(panel_func, xi_breaks, *, scale, tol, error_norm, max_no
     -------
     QuadratureResult
     """
+    if isinstance(error_norm, PanelNorm):
+        reduce, combine = error_norm.reduce, lambda e, v: e / error_norm.scale(v)
+    else:
+        reduce, combine = None, error_norm
     t_breaks = t_of_xi(np.asarray(xi_breaks, dtype=float), scale)
     left = np.linspace(-1.0, t_breaks[0], tail_panels + 1)
     right = np.linspace(t_breaks[-1], 1.0, tail_panels + 1)
     edges = np.unique(np.concatenate([left, t_breaks, right]))
     a, b = edges[:-1], edges[1:]
 
-    kron, err = _evaluate_panels(panel_func, a, b, scale, batch_panels)
+    kron, err = _evaluate_panels(panel_func, a, b, scale, batch_panels, reduce)
     n_nodes = a.size * NODES.size
     if progress:
         progress(n_nodes)
     while True:
         value = kron.sum(axis=0)
-        panel_err = error_norm(err, value)
+        panel_err = combine(err, value)
         total = float(panel_err.sum())
         if total <= tol or n_nodes >= max_nodes:
             break
@@ -136,27 +179,49 @@ def integrate_real_line(panel_func, xi_breaks, *, scale, tol, error_norm, max_no
         mid = 0.5 * (a[split] + b[split])
         na = np.concatenate([a[split], mid])
         nb = np.concatenate([mid, b[split]])
-        k_new, e_new = _evaluate_panels(panel_func, na, nb, scale, batch_panels)
+        k_new, e_new = _evaluate_panels(panel_func, na, nb, scale, batch_panels, reduce)
         n_nodes += na.size * NODES.size
         if progress:
             progress(n_nodes)
         a = np.concatenate([a[keep], na])
         b = np.concatenate([b[keep], nb])
-        kron = np.concatenate([kron[keep], k_new])
-        err = np.concatenate([err[keep], e_new])
+        kron = _replace_rows(kron, keep, k_new)
+        err = _replace_rows(err, keep, e_new)
+        del k_new, e_new
     return QuadratureResult(value=value, error=total, n_nodes=n_nodes, n_panels=a.size,
                             converged=total <= tol)
 
 
-def _evaluate_panels(panel_func, a, b, scale, batch_panels):
-    """Kronrod integrals (n_panels, *out) and |Kronrod - Gauss| per panel."""
-    kron_parts, err_parts = [], []
+def _replace_rows(old, keep, new):
+    """``concatenate([old[keep], new])`` without the temporary copy of ``old[keep]``."""
+    n_keep = int(np.count_nonzero(keep))
+    out = np.empty((n_keep + new.shape[0],) + old.shape[1:], dtype=np.result_type(old, new))
+    # mode='clip' (the indices are valid): 'raise' would buffer the output, a full copy
+    np.take(old, np.flatnonzero(keep), axis=0, out=out[:n_keep], mode='clip')
+    out[n_keep:] = new
+    return out
+
+
+def _evaluate_panels(panel_func, a, b, scale, batch_panels, reduce=None):
+    """Kronrod integrals (n_panels, *out) and the errors |Kronrod - Gauss| of the panels:
+    reduced per panel by ``reduce`` (n_panels,) as each batch is evaluated, or all of them
+    (n_panels, *out) when ``reduce`` is None."""
+    kron = err = None
     for start in range(0, a.size, batch_panels):
         pa, pb = a[start:start + batch_panels], b[start:start + batch_panels]
         half = 0.5 * (pb - pa)
         t = 0.5 * (pa + pb)[:, None] + half[:, None] * NODES[None, :]
         jac = dxi_dt(t, scale) * half[:, None]                        # (np, 15)
         k, g = panel_func(xi_of_t(t, scale), W_KRONROD[None, :] * jac, W_GAUSS[None, :] * jac)
-        kron_parts.append(k)
-        err_parts.append(np.abs(k - g))
-    return np.concatenate(kron_parts), np.concatenate(err_parts)
+        e = np.abs(k - g)
+        del g
+        if reduce is not None:
+            e = np.asarray(reduce(e), dtype=float)
+        if kron is None:
+            kron = np.empty((a.size,) + k.shape[1:], dtype=k.dtype)
+            err = np.empty((a.size,) + e.shape[1:], dtype=e.dtype)
+        elif not np.can_cast(k.dtype, kron.dtype):                  # e.g. real, then complex
+            kron = kron.astype(np.result_type(kron, k))
+        kron[start:start + pa.size] = k
+        err[start:start + pa.size] = e
+    return kron, err

@@ -1,5 +1,6 @@
 """Building blocks: Gauss-Kronrod rule, real-line map, free waves, exact unit means."""
 import math
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -44,6 +45,61 @@ def test_adaptive_integral_of_lorentzian_and_tail():
     assert res.converged
     assert res.value[0] == pytest.approx(math.pi, rel=1e-9)
     assert res.value[1] == pytest.approx(math.pi / math.sqrt(2.0), rel=1e-9)
+
+
+def test_a_panel_norm_keeps_one_error_per_panel_with_the_same_result():
+    """relative_max_norm (a PanelNorm) stores each panel's largest |K15 - G7| when the panel
+    is evaluated and divides by the current max |value| at every step: exactly the quadrature
+    of the full error arrays passed to the same norm as a plain function."""
+    width, centre = 1e-3, 3.3
+    cols = 1.0 + 0.1 * np.arange(40)
+
+    def f(xi):
+        lor = width / ((xi - centre) ** 2 + width ** 2)
+        return lor[:, None] * cols + (1.0 / (1.0 + xi ** 4))[:, None] * cols[::-1]
+
+    kw = dict(scale=10.0, tol=1e-10)
+    res = q.integrate_real_line(q.pointwise(f), np.linspace(-10, 10, 81),
+                                error_norm=q.relative_max_norm, **kw)
+    full = q.integrate_real_line(q.pointwise(f), np.linspace(-10, 10, 81),
+                                 error_norm=lambda err, value: q.relative_max_norm(err, value),
+                                 **kw)
+    assert res.converged and res.n_panels > 100              # it did refine
+    assert np.array_equal(res.value, full.value)
+    assert (res.error, res.n_panels, res.n_nodes) == (full.error, full.n_panels, full.n_nodes)
+    want = math.pi * cols + math.pi / math.sqrt(2.0) * cols[::-1]
+    assert np.abs(res.value - want).max() < 1e-9 * want.max()
+
+
+def test_the_quadrature_holds_its_panel_sums_about_twice_not_errors_and_copies():
+    """Many outputs (2000) on 1000 panels: the pass holds the Kronrod sums of the panels, twice
+    at a refinement step, one error per panel and a batch (measured peak 2.1 x the final
+    sums); the per-output errors and the copies at every step took 4.1 x."""
+    a = np.linspace(0.0, 4.0, 2000)
+    width = 1e-3
+
+    def panel_func(xi, wk, wg):
+        k = np.zeros((xi.shape[0], a.size))
+        g = np.zeros_like(k)
+        for j in range(xi.shape[1]):
+            x = xi[:, j, None]
+            f = np.exp(-x * x) * np.cos(x * a) + width / ((x - 0.3) ** 2 + width ** 2)
+            k += wk[:, j, None] * f
+            g += wg[:, j, None] * f
+        return k, g
+
+    tracemalloc.start()
+    try:
+        res = q.integrate_real_line(panel_func, np.linspace(-6, 6, 1001), scale=6.0, tol=1e-10,
+                                    error_norm=q.relative_max_norm)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert res.converged and res.n_panels > 1008             # refined near the resonance
+    want = math.sqrt(math.pi) * np.exp(-a ** 2 / 4) + math.pi
+    assert np.abs(res.value - want).max() < 1e-12 * want.max()
+    stored = res.n_panels * a.size * 8
+    assert peak < 2.5 * stored
 
 
 @pytest.mark.parametrize('EI2', [0.0, 1430e6])
