@@ -257,11 +257,19 @@ def _panel_sums(projections, sol, weights, n_panels):
 
 
 def _characteristic_wavenumbers(track, omega0):
-    """Wavenumber scales (rad/m) at omega0: (those setting the core width, all of them).
+    """Wavenumber scales (rad/m) at omega0: (those setting the core width, the feature scales).
 
-    Static and dynamic wavenumbers of rail and slab and the smallest free-wave |lam|. A slab
-    much more flexible than the rail (EI2 < 1e-4 EI1) only adds boundary layers that barely
-    load the rail, so its (large) wavenumbers do not widen the core.
+    The core: static and dynamic wavenumbers of rail and slab (a slab much more flexible than
+    the rail, EI2 < 1e-4 EI1, only adds boundary layers that barely load the rail, so its
+    large wavenumbers do not widen the core). The feature scales, the finest structure of the
+    integrand near xi = 0 at omega0: the static wavenumbers and the smallest free-wave |lam|.
+    A dynamic wavenumber ``(m w^2 / EI)^(1/4)`` is not one: below the static one the inertia
+    only perturbs the stiffness and |lam| stays near the static scale (the dynamic wavenumber
+    goes to 0 with omega0: on the reference track at 80 km/h it asked for 1029 initial panels
+    at 0.39 rad/s and 20000 at 1e-3 rad/s, against 59 at omega0 = 0, for the same answer);
+    where the inertia matters the free waves carry it (the smallest |lam| is then at most
+    about the dynamic wavenumber: within 1 % above 200 rad/s on the reference track, smaller
+    near the resonances).
     """
     w2 = abs(omega0) ** 2
     rail = [(track.k1 / track.EI1) ** 0.25, (w2 * track.m1 / track.EI1) ** 0.25]
@@ -269,9 +277,9 @@ def _characteristic_wavenumbers(track, omega0):
     if track.EI2 > 0.0:
         slab = [(track.k2 / track.EI2) ** 0.25, (w2 * track.m2 / track.EI2) ** 0.25]
     lam, _ = wave_roots(track, np.array([omega0]))
-    allk = [k for k in rail + slab + [float(np.abs(lam).min())] if k > 0.0]
+    features = [k for k in rail[:1] + slab[:1] + [float(np.abs(lam).min())] if k > 0.0]
     core = rail + (slab if track.EI2 >= 1e-4 * track.EI1 else [])
-    return [k for k in core if k > 0.0], allk
+    return [k for k in core if k > 0.0], features
 
 
 def decay_rates(track):
@@ -290,11 +298,17 @@ class QuadratureSettings:
 
 
 def quadrature_layout(track, speed, omega0, nmax, settings):
-    """Map scale X (rad/m) and initial breakpoints (rad/m) of the xi-integral."""
-    core, allk = _characteristic_wavenumbers(track, omega0)
+    """Map scale X (rad/m) and initial breakpoints (rad/m) of the xi-integral.
+
+    X covers the load harmonics |n| <= nmax and the core wavenumbers; the initial panel width
+    is the finest feature scale (:func:`_characteristic_wavenumbers`, pi / L and, when moving,
+    ten times the xi-width c / (2 m v) of the lightest-damped resonance), floored at
+    MIN_PANEL_FRACTION of X.
+    """
+    core, features = _characteristic_wavenumbers(track, omega0)
     L = track.L
     X = 2.0 * math.pi * (nmax + 1) / L + settings.core_factor * max(core)
-    widths = [math.pi / L, min(allk)]
+    widths = [math.pi / L, min(features)]
     if speed > 0.0:
         widths.append(10.0 * min(decay_rates(track)) / speed)
     # a free wave with |lam| -> 0 (at isolated frequencies) would ask for ever finer panels:
