@@ -45,6 +45,9 @@ OFFSET_RESOLUTION = 1e-9
 #: a panel over which exp(-i xi d) turns by more than this (rad) is not integrated for that
 #: d: its contribution is bounded by the integral of |integrand| (the tails), or it is split
 SPAN_CAP = 1000.0
+#: bytes of the phase factors exp(-i xi d) of one Filon product (two complex arrays of panels
+#: x offsets x fine points at a time): more offsets are taken in blocks (:func:`filon_sums`)
+FILON_BYTES = 32 * 2 ** 20
 _GAUSS = np.flatnonzero(W_GAUSS)            # the 7 Gauss nodes among the 15 Kronrod nodes
 _LAGRANGE = {}
 
@@ -122,6 +125,8 @@ def filon_sums(xi, wk, Y, d, dmax, X, kron, gauss, rows):
     quadrature fine enough for the phase: the oscillation no longer needs more panels, only
     the smoothness of Y does. Panels over which the phase turns by more than SPAN_CAP (the
     outer tails) are left out for that offset, and the integral of |f| over them is their error.
+    The phase factors are formed for blocks of offsets of at most :data:`FILON_BYTES` (one
+    block for a vehicle's offsets; a block per few tens of load positions for many of them).
     """
     t = t_of_xi(xi, X)
     centre = t[:, 7]
@@ -139,9 +144,14 @@ def filon_sums(xi, wk, Y, d, dmax, X, kron, gauss, rows):
         tau, wf, LK, LG = _lagrange(int(n_fine))
         c = np.flatnonzero(bucket == n_fine)
         xf = xi_of_t(centre[c, None] + half[c, None] * tau[None, :], X)   # (nc, n_f)
-        E = np.exp(-1j * xf[:, None, :] * d[None, :, None]) * wf          # (nc, n_d, n_f)
-        kron[c[:, None], rows[None, :]] = np.matmul(E @ LK, f[c])
-        gauss[c[:, None], rows[None, :]] = np.matmul(E @ LG, f[c][:, _GAUSS])
+        fc, fg = f[c], f[c][:, _GAUSS]
+        step = max(1, FILON_BYTES // (32 * c.size * int(n_fine)))
+        for j in range(0, d.size, step):
+            dj, rj = d[j:j + step], rows[j:j + step]
+            E = np.exp(-1j * xf[:, None, :] * dj[None, :, None]) * wf     # (nc, n_d, n_f)
+            kron[c[:, None], rj[None, :]] = np.matmul(E @ LK, fc)
+            gauss[c[:, None], rj[None, :]] = np.matmul(E @ LG, fg)
+            del E
     tail = np.flatnonzero(~core)
     if tail.size:
         bound = np.einsum('k,pkx->px', W_KRONROD, np.abs(f[tail]))
