@@ -21,6 +21,11 @@ distributed force per unit load (:func:`.bearing.bearing_force_density`) gives q
 fixed points of the invert (:func:`bearing_force_field`); :func:`vehicle_sum` is the sum for
 any such output.
 
+Memory: the receptances G_n of a Bloch group are computed at the harmonics centred on the
+group (exact, the shift identity), in passes over the load positions of at most
+:data:`PASS_BYTES` each (:func:`pass_bytes`), so a long history takes more passes, not more
+memory.
+
 Units: N (forces, downward on the invert / compressive contact positive), m, m/s.
 """
 from __future__ import annotations
@@ -33,12 +38,22 @@ import numpy as np
 from fst_ros.invert.bearing import bearing_force_density, slab_force_receptance
 from fst_ros.invert.uniform import transmissibility
 from fst_ros.roughness import response as rr
-from fst_ros.track.periodic_fourier import QuadratureSettings
+from fst_ros.track import cross
+from fst_ros.track.periodic_fourier import QuadratureSettings, quadrature_layout
 from fst_ros.vehicle.train import VehicleModel
 from fst_ros.vehicle.train_coupling import steady_response
 
-#: positions per Filon pass of the slab-force receptance (memory ~ 100 MB per pass)
-CHUNK = 400
+#: memory budget (bytes) of one quadrature pass of the slab-force receptances: the load
+#: positions go to :func:`~fst_ros.invert.bearing.slab_force_receptance` in chunks whose
+#: estimated memory (:func:`pass_bytes`) fits in it
+PASS_BYTES = 512 * 2 ** 20
+#: final / initial panels assumed for the first pass (measured 2.1-3.5 on the reference track);
+#: later passes take the most panels a pass has needed so far, times :data:`PANEL_MARGIN`
+PANEL_GROWTH = 4.0
+PANEL_MARGIN = 1.25
+#: complex values per node and harmonic held while a batch of nodes is solved (the free-wave
+#: fit and the slab integrals; measured 14-37 with the sums taken out)
+NODE_ARRAYS = 40
 #: quadrature tolerance of the slab-force receptances
 DEFAULT_RTOL = 1e-7
 
@@ -85,22 +100,73 @@ class SlabForceHistory:
         return (self.x - self.joint) / self.speed if self.speed > 0 else np.zeros_like(self.x)
 
 
+def pass_bytes(n_positions, n_harmonics, n_panels, batch_panels=64):
+    """Estimated peak memory (bytes) of one slab-force receptance pass.
+
+    The quadrature keeps the complex Kronrod sums of every panel, position and harmonic
+    (16 bytes each), twice at a refinement step (the old and the new panel set,
+    :mod:`fst_ros.track.quadrature`), and one batch of ``batch_panels`` panels holds about five
+    such arrays (Kronrod and Gauss sums, their difference); independent of the positions, the
+    node solutions of a batch (15 nodes a panel) hold :data:`NODE_ARRAYS` complex values per
+    node and harmonic and the Filon phase factors at most
+    :data:`fst_ros.track.cross.FILON_BYTES`.
+
+    Parameters
+    ----------
+    n_positions, n_harmonics : int
+        Load positions and harmonics of the pass.
+    n_panels : float
+        Panels of the final quadrature.
+    batch_panels : int
+        Panels evaluated at once.
+
+    Returns
+    -------
+    float
+        Bytes.
+    """
+    return (n_positions * _bytes_per_position(n_harmonics, n_panels, batch_panels)
+            + 16.0 * NODE_ARRAYS * 15 * batch_panels * n_harmonics + cross.FILON_BYTES)
+
+
+def _bytes_per_position(n_harmonics, n_panels, batch_panels=64):
+    return 16.0 * n_harmonics * (2.0 * n_panels + 5.0 * batch_panels)
+
+
+def _positions_per_pass(n_harmonics, n_panels):
+    """Most positions whose pass stays within :data:`PASS_BYTES` (at least 1)."""
+    free = PASS_BYTES - pass_bytes(0, n_harmonics, n_panels)
+    return max(1, int(free // _bytes_per_position(n_harmonics, n_panels)))
+
+
 def _receptance_at(track, speed, positions, omega0, harmonics, settings, progress):
-    """G_n(s) (positions.shape + (Nn,)) at positions (m), in chunks of :data:`CHUNK` unique
-    positions; and the worst quadrature error estimate."""
+    """G_n(s) (positions.shape + (Nn,)) at positions (m), and the worst quadrature error
+    estimate; the unique positions in passes of at most :data:`PASS_BYTES` (estimated, with
+    the panels of the layout times :data:`PANEL_GROWTH` for the first pass and the largest
+    final panel count so far times :data:`PANEL_MARGIN` after it)."""
     key = np.round(np.asarray(positions, dtype=float) * 1e9).astype(np.int64)
     uniq, inv = np.unique(key, return_inverse=True)
     s = uniq / 1e9
-    out = np.empty((s.size, len(harmonics)), dtype=complex)
+    harm = np.asarray(harmonics, dtype=int)
+    out = np.empty((s.size, harm.size), dtype=complex)
+    _, breaks = quadrature_layout(track, speed, float(omega0), int(np.abs(harm).max(initial=0)),
+                                  settings or QuadratureSettings())
+    panels = PANEL_GROWTH * (breaks.size - 1 + 8)                   # + the 2 x 4 tail panels
+    seen = 0
     worst = 0.0
-    for c in range(0, s.size, CHUNK):
-        res = slab_force_receptance(track, speed, s[c:c + CHUNK], omega0=omega0,
-                                    harmonics=harmonics, settings=settings)
-        out[c:c + CHUNK] = res.value
+    c = 0
+    while c < s.size:
+        n = _positions_per_pass(harm.size, panels)
+        res = slab_force_receptance(track, speed, s[c:c + n], omega0=omega0,
+                                    harmonics=harm, settings=settings)
+        out[c:c + n] = res.value
         worst = max(worst, res.rel_error)
+        seen = max(seen, res.info['final_panels'])
+        panels = PANEL_MARGIN * seen
+        c = min(s.size, c + n)
         if progress is not None:
-            progress(min(s.size, c + CHUNK), s.size)
-    return out[inv.ravel()].reshape(np.shape(positions) + (len(harmonics),)), worst
+            progress(c, s.size)
+    return out[inv.ravel()].reshape(np.shape(positions) + (harm.size,)), worst
 
 
 def slab_kernel(track, slabs, settings=None, progress=None):
@@ -156,7 +222,11 @@ def vehicle_sum(track, model, speed, x, joint, kernel, *, exc=None, band=rr.DEFA
     worst = 0.0
     for mu, idx, m in rr.group_by_mu(exc.k, L):
         hg = np.unique((m[:, None] + q[None, :]).ravel())
-        K, err = kernel(speed, pos, mu * omega_L, hg)
+        # centred as in solve_lines: the load (mu + hg) Omega_L is the harmonic hg - c of
+        # omega0 = (mu + c) Omega_L (exact, the shift identity), so that the quadrature's core
+        # (2 pi max|hg - c| / L) stays narrow and omega0 is not near 0 for a small mu
+        c = (int(hg.min()) + int(hg.max())) // 2
+        K, err = kernel(speed, pos, (mu + c) * omega_L, hg - c)
         worst = max(worst, err)
         col = np.searchsorted(hg, m[:, None] + q[None, :])                  # (n_i, nb)
         A = np.zeros((model.n_wheelsets, hg.size), dtype=complex)       # per (w, harmonic)

@@ -9,16 +9,20 @@ distributed force q(x) integrated over a slab (24 Gauss points) against the slab
 smooth 1.0e-9, roughness part 2.0e-8 (both at the quadrature tolerance 1e-7).
 """
 import math
+import tracemalloc
 
 import numpy as np
 import pytest
 
+from fst_ros.invert import history as history_module
 from fst_ros.invert.history import slab_force_history
 from fst_ros.invert.spectrum import insertion_loss, invert_psd
 from fst_ros.invert.uniform import track_on_bearings_hz
 from fst_ros.roughness.profile import HarmonicComponents
 from fst_ros.roughness.spectra import spectrum
+from fst_ros.track import cross
 from fst_ros.track.params import TrackParams
+from fst_ros.track.periodic_fourier import QuadratureSettings
 from fst_ros.vehicle.params import TrainParams, VehicleParams
 
 from conftest import REPO
@@ -128,3 +132,78 @@ def test_the_distributed_force_integrates_to_the_slab_force(track):
     Fr = 0.5 * track.L * wg @ qr
     assert np.abs(Fs - h.smooth[0]).max() < 3e-9 * h.smooth.max()
     assert np.abs(Fr - h.roughness[0]).max() < 6e-8 * np.abs(h.roughness).max()
+
+
+def _spy_receptance(monkeypatch, calls, trace=()):
+    """Record every slab_force_receptance call of the history: (omega0, harmonics, s, result,
+    traced peak bytes or None); the calls numbered in ``trace`` under tracemalloc."""
+    real = history_module.slab_force_receptance
+
+    def spy(track, speed, s, *, omega0, harmonics, settings):
+        traced = len(calls) in trace
+        if traced:
+            tracemalloc.start()
+        try:
+            res = real(track, speed, s, omega0=omega0, harmonics=harmonics, settings=settings)
+            peak = tracemalloc.get_traced_memory()[1] if traced else None
+        finally:
+            if traced:
+                tracemalloc.stop()
+        calls.append((omega0, np.asarray(harmonics), np.asarray(s), res, peak))
+        return res
+    monkeypatch.setattr(history_module, 'slab_force_receptance', spy)
+    return real
+
+
+def test_a_bloch_group_is_solved_at_its_centred_harmonics(track, monkeypatch):
+    """Lines at mu = 1/60 (m = 10 and 16, band 8) drive the load harmonics 2..24 of
+    omega0 = mu Omega_L: the receptances are asked for the harmonics -11..11 of omega0 =
+    (mu + 13) Omega_L (the same loads, the shift identity) instead, a narrower quadrature core
+    and never a small omega0 (uncentred, 0.1-4 m lines took 98460 nodes and 21 MB of panel
+    sums per position at mu = 1/60). They are the uncentred receptances within the quadrature
+    error (measured 8.7e-9 of max |G|, stated 7.1e-8 and 6.4e-8)."""
+    calls = []
+    real = _spy_receptance(monkeypatch, calls)
+    mu, m = 1.0 / 60.0, np.array([10, 16])
+    prof = HarmonicComponents(k=2 * math.pi * (mu + m) / track.L, amplitude=np.full(2, 1e-5),
+                              phase=np.array([0.1, 0.2]))
+    h = slab_force_history(track, VehicleParams.reference(), V80, np.array([1.0, 2.5, 4.0]),
+                           slabs=[0], profile=prof)
+    assert np.abs(h.roughness).max() > 10.0                   # N: 10 um lines do load it
+    omega_L = 2 * math.pi * V80 / track.L
+    rough = [c for c in calls if c[0] != 0.0]
+    assert len(rough) == 1
+    omega0, harm, s, res, _ = rough[0]
+    assert omega0 == pytest.approx((mu + 13) * omega_L, rel=1e-12)
+    assert np.array_equal(harm, np.arange(-11, 12))
+    direct = real(track, V80, s, omega0=mu * omega_L, harmonics=harm + 13,
+                  settings=QuadratureSettings(rtol=history_module.DEFAULT_RTOL))
+    err = np.abs(res.value - direct.value).max() / np.abs(direct.value).max()
+    assert err < min(3 * 8.7e-9, res.rel_error + direct.rel_error)
+    assert res.n_nodes < direct.n_nodes
+
+
+def test_a_long_history_goes_in_passes_within_the_byte_budget(track, monkeypatch):
+    """With a 40 MiB pass budget (2 MiB of Filon factors) the 60 positions of the smooth
+    history go in passes of 20, 30 and 10 positions, each estimated within the budget, the
+    traced ones within their estimate pass_bytes (measured peaks 22.5 and 21.7 MiB, 0.68 and
+    0.61 of it), and the history is the one-pass history within the quadrature error
+    (measured 9.2e-11 of the load, stated 5.2e-8)."""
+    veh = VehicleParams.reference()
+    x = np.linspace(-15.0, 21.0, 60)
+    one = slab_force_history(track, veh, V80, x, slabs=[0])
+    calls = []
+    _spy_receptance(monkeypatch, calls, trace=(0, 1))
+    monkeypatch.setattr(cross, 'FILON_BYTES', 2 * 2 ** 20)
+    monkeypatch.setattr(history_module, 'PASS_BYTES', 40 * 2 ** 20)
+    done = []
+    h = slab_force_history(track, veh, V80, x, slabs=[0], progress=lambda d, n: done.append(d))
+    assert len(calls) >= 3 and done[-1] == x.size
+    assert sum(c[2].size for c in calls) == x.size
+    for omega0, harm, s, res, peak in calls:
+        est = history_module.pass_bytes(s.size, harm.size, res.info['final_panels'])
+        assert est < history_module.PASS_BYTES
+        if peak is not None:
+            assert peak < est
+    W = one.static_loads.sum()
+    assert np.abs(h.smooth - one.smooth).max() < 3 * one.info['smooth_rel_error'] * W
