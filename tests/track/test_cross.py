@@ -1,5 +1,6 @@
 """Cross-receptances of several moving wheelsets (fst_ros.track.cross)."""
 import math
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -89,3 +90,43 @@ def test_banded_pass_is_the_dense_pass_inside_the_band():
     assert np.abs((dense - full.value)[:, inside]).max() < 1e-14 * ref
     assert np.all(dense[:, ~inside] == 0.0)
     assert 1e-7 * ref < np.abs(full.value[:, ~inside]).max() < 3e-5 * ref
+
+
+def test_filon_sums_take_many_offsets_in_blocks_of_bounded_memory(monkeypatch):
+    """100 offsets up to 150 m on 64 panels: the phase factors of all offsets at once are
+    64 x 100 x 64-256 fine points (traced peak 11.6 MiB); in blocks of FILON_BYTES (here
+    0.5 MiB) the peak stays within twice it (measured 0.72 MiB), with the same sums (bit for
+    bit here) as one block, and the sums are the integrals of a Gaussian against
+    exp(-i xi d) (closed form)."""
+    from fst_ros.track import cross
+    from fst_ros.track.quadrature import NODES, W_GAUSS, W_KRONROD, dxi_dt, xi_of_t
+    X = 4.0
+    edges = np.linspace(-0.8, 0.8, 65)                  # t: 64 panels over |xi| < ~6 rad/m
+    half = 0.5 * np.diff(edges)
+    t = 0.5 * (edges[:-1] + edges[1:])[:, None] + half[:, None] * NODES[None, :]
+    xi, jac = xi_of_t(t, X), dxi_dt(t, X) * half[:, None]
+    wk = W_KRONROD[None, :] * jac
+    Y = np.exp(-xi ** 2)[:, :, None] * np.array([1.0, 2.0 - 1.0j])
+    d = np.linspace(-150.0, 150.0, 100)
+    rows = np.arange(d.size)
+
+    def sums():
+        kron = np.zeros((64, d.size, 2), dtype=complex)
+        gauss = np.zeros_like(kron)
+        tracemalloc.start()
+        try:
+            cross.filon_sums(xi, wk, Y, d, 150.0, X, kron, gauss, rows)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        return kron, peak
+
+    whole, peak_whole = sums()
+    monkeypatch.setattr(cross, 'FILON_BYTES', 2 ** 19)
+    blocks, peak = sums()
+    assert peak < 2 * 2 ** 19 < peak_whole
+    assert np.abs(blocks - whole).max() < 1e-15 * np.abs(whole).max()
+    exact = math.sqrt(math.pi) * np.exp(-d ** 2 / 4.0)     # the Gaussian's far tails are < 1e-15
+    total = blocks.sum(axis=0)
+    assert np.abs(total[:, 0] - exact).max() < 1e-12
+    assert np.abs(total[:, 1] - (2.0 - 1.0j) * total[:, 0]).max() < 1e-14
