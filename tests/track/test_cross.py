@@ -71,9 +71,11 @@ def test_assemble_puts_each_wheel_on_its_own_slab_phase():
 
 
 def test_banded_pass_is_the_dense_pass_inside_the_band():
-    """offset_receptances(band=B): the entries |p - n| <= B equal the dense pass's to
-    round-off (measured 1e-16 of max |H|; the same nodes), the dropped ones are small (1e-5 of
-    max |H| beyond 8 on the reference track), and band_to_dense puts them back in place."""
+    """offset_receptances(band=B): the entries |p - n| <= B equal the dense pass's within the
+    quadrature error (measured 1.6e-13 of max |H|, stated 4e-7: the band's rows beyond
+    |p| <= S join the error norm, 1995 nodes against 1965; to round-off on the same nodes),
+    the dropped ones are small (1e-5 of max |H| beyond 8 on the reference track), and
+    band_to_dense puts them back in place."""
     track = TrackParams.reference()
     v = 60 / 3.6
     omega0 = 0.37 * 2 * math.pi * v / track.L
@@ -82,12 +84,12 @@ def test_banded_pass_is_the_dense_pass_inside_the_band():
     full = offset_receptances(track, v, S, d, omega0=omega0)
     band = offset_receptances(track, v, S, d, omega0=omega0, band=B)
     assert band.value.shape == (3, 2 * B + 1, 2 * S + 1)
-    assert band.n_nodes == full.n_nodes
+    assert full.n_nodes <= band.n_nodes <= 1.05 * full.n_nodes
     dense = band_to_dense(band.value, S)
     p = np.arange(2 * S + 1)
     inside = np.abs(p[:, None] - p[None, :]) <= B
     ref = np.abs(full.value).max()
-    assert np.abs((dense - full.value)[:, inside]).max() < 1e-14 * ref
+    assert np.abs((dense - full.value)[:, inside]).max() < 5e-13 * ref
     assert np.all(dense[:, ~inside] == 0.0)
     assert 1e-7 * ref < np.abs(full.value[:, ~inside]).max() < 3e-5 * ref
 
