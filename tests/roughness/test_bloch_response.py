@@ -60,15 +60,16 @@ def test_bloch_parameter_splits_wavenumbers():
 
 
 def test_shift_of_mu_by_one_only_shifts_the_harmonic_indices(track, car):
-    """H(v, mu + 1)[p, n] = H(v, mu)[p + 1, n + 1], computed independently (measured 1.1e-13
-    for one wheelset, 7.4e-9 for the car's cross-receptances)."""
+    """H(v, mu + 1)[p, n] = H(v, mu)[p + 1, n + 1], computed independently (measured 4.8e-11
+    for one wheelset, 1.0e-9 for the car's cross-receptances, within the quadrature errors
+    of about 4e-7; 1.1e-13 and 7.4e-9 when small omega0 had the over-fine initial panels)."""
     H0 = bloch.bloch_receptance(track, V60, 0.3, 6, [0.0]).value[0, 0]
     H1 = bloch.bloch_receptance(track, V60, 0.3, 6, [0.0], centre=1).value[0, 0]
-    assert bloch.shift_identity_error(H0, H1) < 4e-13
+    assert bloch.shift_identity_error(H0, H1) < 1.5e-10
     offsets = VehicleModel.from_params(car).offsets
     H0 = bloch.bloch_receptance(track, V60, 0.3, 6, offsets, band=8).value
     H1 = bloch.bloch_receptance(track, V60, 0.3, 6, offsets, centre=1, band=8).value
-    assert bloch.shift_identity_error(H0, H1) < 3e-8
+    assert bloch.shift_identity_error(H0, H1) < 3e-9
     # and the identity is not trivially satisfied: mu and mu + 1/2 differ
     Hh = bloch.bloch_receptance(track, V60, 0.8, 6, [0.0]).value[0, 0]
     assert bloch.shift_identity_error(H0[0, 0], Hh) > 1e-2
