@@ -106,6 +106,15 @@ def slab_force_receptance(track, speed, s, *, omega0=0.0, harmonics=(0,), settin
     PFResult
         value (Q, Nn) complex, dimensionless: ``G_n(s)``, the slab's bearing force (N,
         downward on the invert) per N of load is ``Re G_n(s) exp(i (w0 + w_n) t)``.
+
+    Notes
+    -----
+    All positions share one adaptive quadrature, which keeps the sums of every panel,
+    position and harmonic: memory grows as panels x Q x Nn (about 32 bytes each, estimated by
+    :func:`fst_ros.invert.history.pass_bytes`); many positions go in several calls (as
+    :func:`~fst_ros.invert.history.slab_force_history` does). Harmonics centred on 0 (the
+    shift identity: harmonic n at w0 is harmonic n - c at w0 + 2 pi c v / L) keep the
+    quadrature's core, and so its panels, smallest.
     """
     speed = pf._check_speed(speed)
     settings = settings or pf.QuadratureSettings()
