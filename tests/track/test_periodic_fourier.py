@@ -269,14 +269,14 @@ def test_a_load_frequency_next_to_zero_keeps_the_quadrature_layout_finite(track)
 
 @pytest.mark.parametrize('speed, omega0, measured', [
     (80 * KMH, 2 * math.pi * 80 * KMH / 6.0 / 60, 3.1e-10),   # a Bloch group at mu = 1/60
-    (0.0, 2 * math.pi * 0.05, 2.1e-8)])                        # the PM row's first 0.05 Hz
+    (0.0, 2 * math.pi * 0.05, 3.6e-10)])                       # the PM row's first 0.05 Hz
 def test_a_small_load_frequency_takes_the_panels_of_omega0_zero(track, speed, omega0, measured):
     """The dynamic wavenumbers (m w^2 / EI)^(1/4), which go to 0 with omega0, once set the
     initial panel width: 1029 initial panels at mu = 1/60 at 80 km/h (15615 nodes) and 1144 at
     0.05 Hz standing (17340 nodes, the roughness table's phase-modification row), against 59
     at omega0 = 0. They are no feature of the integrand: on the 59 panels of omega0 = 0 the
-    receptances have the same error against a tight quadrature (measured 3.1e-10 and 2.1e-8
-    of max |H|, both layouts alike) in the nodes of omega0 = 0."""
+    receptances have the same error against a tight quadrature (measured 3.1e-10 and 3.6e-10
+    of max |H|, both layouts alike) in the nodes of omega0 = 0 (1095 and 1065)."""
     from fst_ros.track.cross import offset_receptances
     settings = pf.QuadratureSettings()
     assert (pf.quadrature_layout(track, speed, omega0, 3, settings)[1].size
