@@ -80,27 +80,35 @@ def test_own_table_file_of_another_version_is_loaded_and_reported(tmp_path, monk
     assert loaded.fst_ros_version == table.meta['fst_ros_version']
 
 
+def _section_key(vehicle):
+    """The roughness section key of one fixed request for ``vehicle`` (a stub table: the key
+    reads only its ``meta['table_key']``)."""
+    from types import SimpleNamespace
+
+    from fst_ros.roughness import online
+    from fst_ros.roughness.profile import RoughnessProfile
+    profile = RoughnessProfile(x0=0.0, dx=0.05, r=np.sin(np.arange(100.0)))
+    table = SimpleNamespace(meta={'table_key': 'k'})
+    return online.section_key(TrackParams.reference(), vehicle, table, profile, 0.0, TINY[1:],
+                              6.0)
+
+
 def _every_cache_key(table_file):
     """The keys of the five caches (harmonic, train, roughness and invert tables, roughness
     sections) for one fixed request each."""
     from fst_ros.invert.online import invert_table_key
-    from fst_ros.roughness import online, table as rt
-    from fst_ros.roughness.profile import RoughnessProfile
+    from fst_ros.roughness import table as rt
     from fst_ros.vehicle.params import TrainParams
     from fst_ros.vehicle.train_table import train_table_key
     track, half = TrackParams.reference(), VehicleParams.reference()
     source = HarmonicTable.load(table_file, track=track, vehicle=half)
-
-    class Table:                                    # what section_key reads of a table
-        meta = {'table_key': 'k'}
-    profile = RoughnessProfile(x0=0.0, dx=0.05, r=np.sin(np.arange(100.0)))
     return dict(
         harmonic=table_key(**_tiny(S=2, tol=1e-4)),
         train=train_table_key(track, TrainParams.reference(), TINY, S=2),
         roughness=rt.table_key(track, [0.0], TINY, n_mu=4, band=8, lambda_min=0.1,
                                f_max=None, settings=QuadratureSettings()),
         invert=invert_table_key(source),
-        section=online.section_key(track, half, Table(), profile, 0.0, TINY[1:], 6.0))
+        section=_section_key(half))
 
 
 def test_every_cache_key_covers_the_code_not_only_the_version(monkeypatch, small_table_file):
@@ -116,22 +124,13 @@ def test_every_cache_key_covers_the_code_not_only_the_version(monkeypatch, small
 
 def test_a_section_key_covers_every_vehicle_parameter():
     """The section's forces depend on every vehicle parameter (masses, suspension, kH)."""
-    from fst_ros.roughness import online
-    from fst_ros.roughness.profile import RoughnessProfile
-    track, half = TrackParams.reference(), VehicleParams.reference()
-
-    class Table:
-        meta = {'table_key': 'k'}
-    profile = RoughnessProfile(x0=0.0, dx=0.05, r=np.sin(np.arange(100.0)))
-
-    def key(veh):
-        return online.section_key(track, veh, Table(), profile, 0.0, TINY[1:], 6.0)
-    base = key(half)
+    half = VehicleParams.reference()
+    base = _section_key(half)
     for f in dataclasses.fields(VehicleParams):
         value = getattr(half, f.name)
         if isinstance(value, float):
-            assert key(half.replace(**{f.name: 1.5 * value})) != base, f.name
-    assert key(half.replace(kH=1.0e9)) != base
+            assert _section_key(half.replace(**{f.name: 1.5 * value})) != base, f.name
+    assert _section_key(half.replace(kH=1.0e9)) != base
 
 
 def _write_many(path, value, n):
