@@ -21,9 +21,9 @@ setup(
         (os.path.join('share', package_name, 'config'), _files('config/*.yaml')),
         (os.path.join('share', package_name, 'msg_docs'), _files('msg_docs/*.md')),
         (os.path.join('share', package_name, 'bags'), _files('bags/README.md')),
-        (os.path.join('share', package_name, 'bags', 'layouts'), _files('bags/layouts/*.yaml')),
+        (os.path.join('share', package_name, 'bags', 'tracks'), _files('bags/tracks/*.yaml')),
     ] + [(os.path.join('share', package_name, 'bags', os.path.basename(d)), _files(d + '/*'))
-         for d in _files('bags/*') if os.path.isdir(d) and d != 'bags/layouts'],
+         for d in _files('bags/*') if os.path.isdir(d) and d != 'bags/tracks'],
     install_requires=['setuptools'],
     # builds on a Dask distributed cluster (fst_ros.compute); pinned in requirements/
     extras_require={'dask': ['dask>=2024.1', 'distributed>=2024.1']},

@@ -35,7 +35,7 @@ try:
 except ImportError:
     from fst_ros.ros.replay import replay
 bags, name, extra, repeats = Path(sys.argv[1]), sys.argv[2], eval(sys.argv[3]), int(sys.argv[4])
-layout = bags / 'layouts' / (name.replace('_odom', '') + '.yaml')
+layout = bags / 'tracks' / (name.replace('_odom', '') + '.yaml')
 params = resolve_parameters(dict(extra, layout_file=str(layout)))
 tmp = Path(tempfile.mkdtemp())
 best = float('inf')

@@ -257,10 +257,10 @@ class NotRun:
 
 
 LIVE_NODE = ('ros2 run fst_ros predictor --ros-args -p '
-             'layout_file:=bags/layouts/underground_run.yaml')
+             'layout_file:=bags/tracks/underground_run.yaml')
 RATE_REPLAY = 'fst-replay bags/underground_run --rate 2'
 HS_REPLAY = ('fst-replay bags/high_speed_run --out out/hs --layout '
-             'bags/layouts/high_speed_run.yaml -p table_max_speed_kmh:=320')
+             'bags/tracks/high_speed_run.yaml -p table_max_speed_kmh:=320')
 PRECOMPUTE_TABLE = 'fst-precompute [--out FILE] [--max-kmh 120] [--S auto] [--tol 1e-4]'
 MAKE_BAGS = 'fst-make-bags --out bags'
 DMF_TRAIN = 'fst-dmf --train [FILE] --out DIR [--periods-at 40,80,120]'
@@ -885,7 +885,7 @@ def test_node_with_table_max_speed_320_comes_up(hs_replay, workdir, procs, ros_d
     """The README's `-p table_max_speed_kmh:=320` (an integer literal) for the node."""
     param = next(w for w in doc(HS_REPLAY).argv if w.startswith('table_max_speed_kmh:='))
     node = procs(['predictor', '--ros-args', '-p', param, '-p',
-                  'layout_file:=bags/layouts/high_speed_run.yaml'], cwd=workdir)
+                  'layout_file:=bags/tracks/high_speed_run.yaml'], cwd=workdir)
     assert node.wait_for(READY + r'.*0-320\.0 km/h', 400), node.output
     assert node.signal(signal.SIGINT) == 0, node.output
     _no_traceback(node.output)

@@ -66,5 +66,5 @@ rosbag2_bagfile_information:
     generator: "fst-make-bags (fst_ros.sim)"
     run: faulty_run
     seed: "4"
-    layout: layouts/faulty_run.yaml
+    layout: tracks/faulty_run.yaml
   ros_distro: jazzy

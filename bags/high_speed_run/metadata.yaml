@@ -66,5 +66,5 @@ rosbag2_bagfile_information:
     generator: "fst-make-bags (fst_ros.sim)"
     run: high_speed_run
     seed: "3"
-    layout: layouts/high_speed_run.yaml
+    layout: tracks/high_speed_run.yaml
   ros_distro: jazzy

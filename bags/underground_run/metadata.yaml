@@ -66,5 +66,5 @@ rosbag2_bagfile_information:
     generator: "fst-make-bags (fst_ros.sim)"
     run: underground_run
     seed: "1"
-    layout: layouts/underground_run.yaml
+    layout: tracks/underground_run.yaml
   ros_distro: jazzy

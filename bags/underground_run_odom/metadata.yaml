@@ -44,5 +44,5 @@ rosbag2_bagfile_information:
     generator: "fst-make-bags (fst_ros.sim)"
     run: underground_run_odom
     seed: "2"
-    layout: layouts/underground_run.yaml
+    layout: tracks/underground_run.yaml
   ros_distro: jazzy

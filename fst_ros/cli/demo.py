@@ -1,7 +1,7 @@
 """The README's main job: replay the bundled underground run through the predictor.
 
 ``fst-demo [--out DIR]`` feeds ``bags/underground_run`` (a metro station-to-station run, part
-of it over floating slab, layout ``bags/layouts/underground_run.yaml``) through the same
+of it over floating slab, layout ``bags/tracks/underground_run.yaml``) through the same
 engine as the live node, on the embedded defaults (config/*.yaml), and writes the output
 bag, a summary (max/min force, DMF, per-section statistics) and a PNG plot of speed, contact
 force and rail displacement against chainage. The harmonic table is built once (about a
@@ -39,7 +39,7 @@ def main(args=None):
         shutil.rmtree(out)
     from fst_ros.cli import replay
     argv = [str(bags / BAG), '--out', str(out), '--layout',
-            str(bags / 'layouts' / f'{BAG}.yaml')]
+            str(bags / 'tracks' / f'{BAG}.yaml')]
     if opts.no_progress:
         argv.append('--no-progress')
     print(f'fst-demo: replaying {bags / BAG} through the predictor -> {out}')

@@ -1,8 +1,8 @@
 """``fst-make-bags``: write the bundled simulated train runs (``bags/``) as rosbag2 MCAP bags.
 
 The runs are :func:`fst_ros.sim.bundled.run_specs`, written by
-:func:`fst_ros.sim.bagfiles.make_bags`; the bags, layouts and fault lists are byte-identical
-every time.
+:func:`fst_ros.sim.bagfiles.make_bags`; the bags, track layouts (``tracks/``) and fault lists
+are byte-identical every time.
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def main(args=None):
     parser = argparse.ArgumentParser(
         prog='fst-make-bags',
         description='Write the bundled simulated train runs as rosbag2 MCAP bags, with their '
-                    'track layouts (and fault lists) under OUT/layouts/. Deterministic: the '
+                    'track layouts (and fault lists) under OUT/tracks/. Deterministic: the '
                     'same command writes byte-identical files.')
     parser.add_argument('--out', default='bags', help='output directory (default: bags)')
     parser.add_argument('--only', action='append', choices=names, metavar='NAME',

@@ -19,9 +19,9 @@ wall-time chunk flush is off, ros_distro is fixed), so the same command writes b
 files.
 
 :func:`make_bags` writes the bundled collection (:func:`fst_ros.sim.bundled.run_specs`): one
-directory per run, each track layout in ``<out>/layouts/<run>.yaml`` (``sections: [{name,
+directory per run, each track layout in ``<out>/tracks/<run>.yaml`` (``sections: [{name,
 start_m, end_m, joint_m}]``, read by :meth:`fst_ros.track.layout.TrackLayout.from_yaml`) and
-the faults of a faulty run in ``<out>/layouts/<run>_faults.yaml``.  :func:`summary_line` is
+the faults of a faulty run in ``<out>/tracks/<run>_faults.yaml``.  :func:`summary_line` is
 a bag's bullet in bags/README.md.
 """
 from __future__ import annotations
@@ -254,12 +254,13 @@ def summary_line(record):
 
 
 def make_bags(out_dir='bags', only=None, progress=False):
-    """Write the bundled bags, layouts and faults.
+    """Write the bundled bags, track layouts and faults.
 
     Parameters
     ----------
     out_dir : str or Path
-        The collection directory (created); layouts and faults go to ``<out_dir>/layouts/``.
+        The collection directory (created); track layouts and faults go to
+        ``<out_dir>/tracks/``.
     only : sequence of str, optional
         Names of the runs to write (default: all of :func:`fst_ros.sim.bundled.run_specs`);
         an unknown name raises ValueError.
@@ -277,7 +278,7 @@ def make_bags(out_dir='bags', only=None, progress=False):
     if unknown:
         raise ValueError(f'unknown runs {unknown} (known: {", ".join(specs)})')
     out = Path(out_dir)
-    (out / 'layouts').mkdir(parents=True, exist_ok=True)
+    (out / 'tracks').mkdir(parents=True, exist_ok=True)
     records = {}
     for name in names:
         spec = specs[name]

@@ -53,13 +53,13 @@ class RunSpec:
 
     @property
     def layout_file(self):
-        """Return the layout file name, relative to the bag collection (``layouts/<x>.yaml``)."""
-        return f'layouts/{self.layout_name or self.name}.yaml'
+        """Return the layout file name, relative to the bag collection (``tracks/<x>.yaml``)."""
+        return f'tracks/{self.layout_name or self.name}.yaml'
 
     @property
     def faults_file(self):
         """Return the faults file name relative to the bag collection ('' without faults)."""
-        return f'layouts/{self.name}_faults.yaml' if self.faults else ''
+        return f'tracks/{self.name}_faults.yaml' if self.faults else ''
 
     @property
     def topics(self):

@@ -53,7 +53,7 @@ def test_replay_output_and_every_type(foxglove, tmp_path, small_table_file):
     from fst_ros.predict.parameters import resolve_parameters
     from fst_ros.predict.replay import replay
     params = resolve_parameters({'table_file': str(small_table_file), 'input_mode': 'odometry',
-                                 'layout_file': str(BAGS / 'layouts/underground_run.yaml')})
+                                 'layout_file': str(BAGS / 'tracks/underground_run.yaml')})
     replay(BAGS / 'underground_run_odom', tmp_path / 'out', params, log=lambda m: None)
     with BagWriter(tmp_path / 'types', flush_period_s=None) as w:
         for name, typ, data in [

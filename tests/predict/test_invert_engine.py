@@ -112,7 +112,7 @@ def test_train_across_two_sections_and_off_slab(small_train_table_file):
 
 def test_replay_writes_the_invert_topics_readable_by_mcap_and_rosbags(small_table_file,
                                                                       tmp_path):
-    layout = BAGS / 'layouts' / 'underground_run.yaml'
+    layout = BAGS / 'tracks' / 'underground_run.yaml'
     params = resolve_parameters({'layout_file': str(layout),
                                  'table_file': str(small_table_file)})
     out = tmp_path / 'out'
@@ -155,7 +155,7 @@ def test_replay_writes_the_invert_topics_readable_by_mcap_and_rosbags(small_tabl
 
 
 def test_invert_disabled_and_bad_table_files(small_table_file, tmp_path):
-    layout = str(BAGS / 'layouts' / 'faulty_run.yaml')
+    layout = str(BAGS / 'tracks' / 'faulty_run.yaml')
     base = {'layout_file': layout, 'table_file': str(small_table_file)}
     res = replay(BAGS / 'faulty_run', tmp_path / 'off', resolve_parameters(
         dict(base, **{'invert.enabled': False})), log=lambda m: None)

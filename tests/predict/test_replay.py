@@ -25,7 +25,7 @@ CASES = {'underground_run': {}, 'underground_run_odom': {'input_mode': 'odometry
 
 
 def _params(name, table_file, **extra):
-    layout = BAGS / 'layouts' / f'{name.replace("_odom", "")}.yaml'
+    layout = BAGS / 'tracks' / f'{name.replace("_odom", "")}.yaml'
     return resolve_parameters(dict(CASES[name], layout_file=str(layout),
                                    **({'table_file': str(table_file)} if table_file else {}),
                                    **extra))
@@ -71,7 +71,7 @@ def test_every_bundled_bag_replays_and_nothing_is_lost(name, tmp_path, small_tab
 
 
 def test_faulty_bag_gives_diagnostics_not_a_crash(tmp_path, small_table_file):
-    faults = yaml.safe_load((BAGS / 'layouts' / 'faulty_run_faults.yaml').read_text())['faults']
+    faults = yaml.safe_load((BAGS / 'tracks' / 'faulty_run_faults.yaml').read_text())['faults']
 
     def count(kind, topic):
         return sum(1 for f in faults if f['kind'] == kind and f['topic'] == topic)
@@ -177,7 +177,7 @@ def test_ctrl_c_leaves_a_finished_bag_and_one_line(tmp_path, small_table_file, m
     monkeypatch.setattr(engine.PredictorEngine, 'feed', feed)
     out = tmp_path / 'out'
     assert main([str(BAGS / 'underground_run'), '--out', str(out), '--table',
-                 str(small_table_file), '--layout', str(BAGS / 'layouts/underground_run.yaml'),
+                 str(small_table_file), '--layout', str(BAGS / 'tracks/underground_run.yaml'),
                  '--no-progress']) == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'interrupted' in err[0]
@@ -235,7 +235,7 @@ def test_missing_topic_is_a_clear_error(tmp_path, small_table_file, capsys):
 def test_cli_writes_bag_summary_and_plot(tmp_path, small_table_file):
     out = tmp_path / 'demo'
     rc = main([str(BAGS / 'underground_run'), '--out', str(out), '--table', str(small_table_file),
-               '--layout', str(BAGS / 'layouts' / 'underground_run.yaml'), '--no-progress'])
+               '--layout', str(BAGS / 'tracks' / 'underground_run.yaml'), '--no-progress'])
     assert rc == 0
     summary = json.loads((out / 'summary.json').read_text())
     sec = summary['sections']['fst_underground']
@@ -351,7 +351,7 @@ def test_replay_with_a_train_writes_every_wheelset(tmp_path, small_train_table_f
     train_file = BAGS.parent / 'config' / 'train_reference.yaml'
     rc = main([str(BAGS / 'underground_run'), '--out', str(out), '--table',
                str(small_train_table_file), '--layout',
-               str(BAGS / 'layouts' / 'underground_run.yaml'), '-p',
+               str(BAGS / 'tracks' / 'underground_run.yaml'), '-p',
                f'train_file:={train_file}', '--no-progress'])
     assert rc == 0
     summary = json.loads((out / 'summary.json').read_text())

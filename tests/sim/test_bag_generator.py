@@ -91,7 +91,7 @@ def _layout(spec):
 
 
 def _faults(name, kind=None, topic=None):
-    doc = yaml.safe_load((BAGS / 'layouts' / f'{name}_faults.yaml').read_text())
+    doc = yaml.safe_load((BAGS / 'tracks' / f'{name}_faults.yaml').read_text())
     return [f for f in doc['faults'] if (kind is None or f['kind'] == kind)
             and (topic is None or f['topic'] == topic)]
 
@@ -384,8 +384,8 @@ def test_bags_are_reproducible_byte_for_byte(generated, tmp_path):
 
 def test_cli_only_and_help(tmp_path, capsys):
     assert main(['--out', str(tmp_path), '--only', 'faulty_run', '--no-progress']) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ['faulty_run', 'layouts']
-    assert sorted(p.name for p in (tmp_path / 'layouts').iterdir()) == [
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['faulty_run', 'tracks']
+    assert sorted(p.name for p in (tmp_path / 'tracks').iterdir()) == [
         'faulty_run.yaml', 'faulty_run_faults.yaml']
     assert 'faulty_run' in capsys.readouterr().out
     # rewriting replaces the bag; a foreign directory is refused
