@@ -20,6 +20,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'), _files('config/*.yaml')),
         (os.path.join('share', package_name, 'msg_docs'), _files('msg_docs/*.md')),
+        (os.path.join('share', package_name, 'docs'), _files('docs/*.md')),
         (os.path.join('share', package_name, 'bags'), _files('bags/README.md')),
         (os.path.join('share', package_name, 'bags', 'tracks'), _files('bags/tracks/*.yaml')),
     ] + [(os.path.join('share', package_name, 'bags', os.path.basename(d)), _files(d + '/*'))

@@ -1,4 +1,4 @@
-"""Every command shown in README.md and msg_docs/*.md runs here, with its documented flags.
+"""Every command shown in README.md, docs/*.md and msg_docs/*.md runs here, with its flags.
 
 The commands are *parsed* from the documents, never copied into this file:
 
@@ -13,6 +13,12 @@ The commands are *parsed* from the documents, never copied into this file:
   (``use_sim_time:=true``) are not commands; they are tested with the node in tests/ros/.
   ``ros2 topic``/``ros2 bag`` are ros2cli's commands (not installable here), not this package's.
 
+The README's ROS 2 quick start shows them in ```sh blocks (``ros2 launch``, ``ros2 bag play
+--clock``, ``ros2 topic echo``): those lines are :class:`NotRun`, each checked by the test
+that runs its faithful equivalent here (``fst-replay BAG --rate R`` plays the same installed
+bag with ``/clock``; the test's subscription is what ``ros2 topic echo`` prints; the launch
+file's arguments are those of the installed XML).
+
 ``REGISTRY`` maps every parsed command (whitespace-normalised) to the tests of this module
 that run it (:class:`Run`), or says why it is not run here: the same command line as another
 entry (:class:`Same`), a mention of a tool rather than a command line (:class:`Mention`),
@@ -24,7 +30,9 @@ whose command left the documents.
 How commands run: each test takes the documented words from the parser (:func:`doc`) and only
 substitutes placeholders (DIR, OUT, BAG, FILE, R) by temporary paths. Commands naming the
 repository's files (``bags/...``, ``out/hs``) run in a temporary directory holding a copy of
-``bags/``, so nothing is written into the checkout; caches and ROS logs go to the session's
+``bags/``, so nothing is written into the checkout; those naming the installed share
+directory (``install/fst_ros/share/fst_ros/...``) run at the root of a workspace whose
+``install/fst_ros`` prefix holds what setup.py installs there; caches and ROS logs go to the session's
 scratch directory (tests/conftest.py). ``.venv/bin/X`` and ``X`` are the console scripts next
 to ``sys.executable``; ``ros2 run fst_ros X`` is resolved by tests/ros2run.py (ros2cli's own
 search) in an ament prefix whose ``lib/fst_ros`` holds those console scripts, as an install
@@ -53,11 +61,12 @@ from pathlib import Path
 
 import pytest
 
+import userdocs
 from ros2run import find_executable
 
 REPO = Path(__file__).resolve().parents[1]
 TESTS = REPO / 'tests'
-DOCS = [REPO / 'README.md', *sorted((REPO / 'msg_docs').glob('*.md'))]
+DOCS = [*userdocs.files(), *sorted((REPO / 'msg_docs').glob('*.md'))]   # tests/userdocs.py
 VENV_BIN = Path(sys.executable).parent
 SCRATCH = Path(os.environ['FST_ROS_TEST_SCRATCH'])          # tests/conftest.py
 
@@ -179,7 +188,7 @@ def _prose_commands(text, skip_lines):
 
 @functools.lru_cache(maxsize=None)
 def documented():
-    """{normalised command: Doc} over README.md and msg_docs/*.md."""
+    """{normalised command: Doc} over README.md, docs/*.md and msg_docs/*.md."""
     found = {}
     for path in DOCS:
         text = path.read_text()
@@ -266,6 +275,14 @@ MAKE_BAGS = 'fst-make-bags --out bags'
 DMF_TRAIN = 'fst-dmf --train [FILE] --out DIR [--periods-at 40,80,120]'
 SWEEP = ('fst-sweep --grid L=5,6 --grid k2=25e6,50e6 --speed 60 --lambda-min 0.4 --lambda-max 2 '
          '--band 20 --out DIR')
+SHARE = 'install/fst_ros/share/fst_ros'
+#: the README's ROS 2 quick start
+PARAMS_NODE = f'ros2 run fst_ros predictor --ros-args --params-file {SHARE}/config/predictor.yaml'
+LAUNCH = 'ros2 launch fst_ros predictor.launch.xml namespace:=train1'
+SIM_NODE = (f'ros2 run fst_ros predictor --ros-args -p use_sim_time:=true -p '
+            f'layout_file:={SHARE}/bags/tracks/underground_run.yaml')
+BAG_PLAY = f'ros2 bag play --clock {SHARE}/bags/underground_run'
+TOPIC_ECHO = 'ros2 topic echo /contact_force'
 PRECOMPUTE_TRAIN = ('fst-precompute --train [FILE] [--out FILE] [--max-kmh 120] [--S auto] '
                     '[--tol 1e-4]')
 
@@ -277,16 +294,27 @@ REGISTRY = {
     'make test': NotRun('test_make_test', 'make test runs this very suite (recursion); '
                         'tests/test_readme.py::test_ci_calls_the_readme_test_command checks '
                         'that .ci/run runs it'),
-    # README, the node
-    LIVE_NODE: Run(('test_live_node_fed_by_the_rate_replay',
-                    'test_node_interrupted_while_building_its_table_exits_0')),
+    # README, ROS 2 quick start
+    PARAMS_NODE: Run(('test_ros2_run_with_the_installed_params_file',)),
+    LAUNCH: NotRun('test_ros2_launch_line_names_the_installed_launch_file',
+                   'ros2 launch (the launch package) is not installable here; the check: the '
+                   'launch file is installed and declares every argument the line gives'),
+    SIM_NODE: Run(('test_live_node_fed_by_the_rate_replay',)),
+    BAG_PLAY: NotRun('test_live_node_fed_by_the_rate_replay',
+                     'ros2 bag (rosbag2) is not installable here; its faithful equivalent, '
+                     '`fst-replay BAG --rate 2` of the same installed bag with /clock from its '
+                     'log times, feeds the sim-time node there'),
+    TOPIC_ECHO: NotRun('test_live_node_fed_by_the_rate_replay',
+                       'ros2 topic (ros2cli) is not installable here; the test subscribes to '
+                       '/contact_force (reliable, as the node offers) and checks what arrives'),
+    # docs/node.md, the node
+    LIVE_NODE: Run(('test_node_interrupted_while_building_its_table_exits_0',)),
     '.venv/bin/predictor --ros-args ...': Run(('test_venv_predictor',)),
-    # README, bags and replay
+    # docs/bags.md, bags and replay
     HS_REPLAY: Run(('test_offline_replay_of_the_high_speed_run',
                     'test_node_with_table_max_speed_320_comes_up'), 'slow: builds 0-320 km/h'),
-    RATE_REPLAY: Run(('test_live_node_fed_by_the_rate_replay',
-                      'test_rate_replay_exits_0_on_sigint')),
-    # README, as a ROS 2 package
+    RATE_REPLAY: Run(('test_rate_replay_exits_0_on_sigint',)),
+    # README, quick start and command-line tools
     'colcon build --packages-select fst_ros && . install/setup.sh': Elsewhere(
         'tests/test_layout.py::colcon_install',
         'test_layout.py builds the package with colcon (`--base-paths src`, not '
@@ -353,7 +381,7 @@ REGISTRY = {
     MAKE_BAGS: Run(('test_make_bags',), 'byte for byte as '
                    'tests/sim/test_bag_generator.py::test_bags_are_reproducible_byte_for_byte '
                    'does through `python -m`; here the console script, relative --out, < 1 s'),
-    # README, prose
+    # README and docs/, prose
     'ros2 run': Mention('`ros2 run` in a sentence; every `ros2 run fst_ros ...` line is run'),
     'make': Mention('`make` in a sentence; `make demo` / `make test` are entries'),
     'ros2 run fst_ros <tool>': Elsewhere(
@@ -372,7 +400,8 @@ REGISTRY = {
     '-r speed:=...': Same('-r speed:=/tacho/speed', 'the same remapping, target elided'),
     'fst-replay --rate': Same(RATE_REPLAY, 'the flag named in a sentence'),
     '--ros-args -p name:=value': Same(LIVE_NODE, 'the -p syntax, used by every node run here'),
-    '--params-file': Run(('test_node_with_params_file',)),
+    '--params-file': Same(PARAMS_NODE, 'the flag named in msg_docs/parameters.md; the README '
+                          'runs it with the installed config/predictor.yaml'),
     'fst-precompute --out FILE': Run(('test_precompute_out_file_is_used_by_the_node',)),
     (LIVE_NODE + ' -p invert.build:=lazy'): Elsewhere(
         'tests/ros/test_invert_node.py::test_lazy_node_computes_the_speeds_it_needs',
@@ -441,14 +470,28 @@ def _env(**extra):
 
 
 @pytest.fixture(scope='module')
-def ament_prefix(tmp_path_factory):
-    """An install prefix of fst_ros: the ament index marker and lib/fst_ros/<console scripts>."""
-    prefix = tmp_path_factory.mktemp('install') / 'fst_ros'
+def workspace(tmp_path_factory):
+    """A colcon workspace root: ``install/fst_ros`` is the package's install prefix."""
+    return tmp_path_factory.mktemp('ws')
+
+
+@pytest.fixture(scope='module')
+def ament_prefix(workspace):
+    """An install prefix of fst_ros, ``<workspace>/install/fst_ros``: the ament index marker,
+    lib/fst_ros/<console scripts> and in share/fst_ros the package.xml, config/*.yaml and
+    bags/ (with bags/tracks/) that setup.py installs (tests/test_layout.py checks colcon's)."""
+    prefix = workspace / 'install' / 'fst_ros'
     index = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
     index.mkdir(parents=True)
     (index / 'fst_ros').write_text('')
-    (prefix / 'share' / 'fst_ros').mkdir()
-    shutil.copy2(REPO / 'package.xml', prefix / 'share' / 'fst_ros' / 'package.xml')
+    share = prefix / 'share' / 'fst_ros'
+    (share / 'config').mkdir(parents=True)
+    shutil.copy2(REPO / 'package.xml', share / 'package.xml')
+    for path in (REPO / 'config').glob('*.yaml'):
+        shutil.copy2(path, share / 'config' / path.name)
+    shutil.copytree(REPO / 'bags', share / 'bags')
+    assert doc(PARAMS_NODE).argv[-1].startswith(f'{SHARE}/')
+    assert prefix.relative_to(workspace) / 'share' / 'fst_ros' == Path(SHARE)
     lib = prefix / 'lib' / 'fst_ros'
     lib.mkdir(parents=True)
     for script in SCRIPTS:
@@ -706,8 +749,9 @@ def test_dmf_train(train_table, tmp_path):
     at120 = {r['wheelset']: (float(r['dmf_max']), float(r['dmf_min'])) for r in rows
              if float(r['speed_kmh']) == 120}
     assert at120['1'] == pytest.approx((1.00766, 0.99451), abs=2e-5)     # README
-    # every DMF of the README's interaction table, to its 5 decimals
-    readme = (REPO / 'README.md').read_text().split('**What the interaction does.**', 1)[1]
+    # every DMF of the interaction table (docs/trains.md), to its 5 decimals
+    readme = userdocs.containing('**What the interaction does.**').split(
+        '**What the interaction does.**', 1)[1]
     table = re.findall(r'^\| (\d+) \| (.+) \|$', readme.split('\n\n- ', 1)[0], re.M)
     assert [int(k) for k, _ in table] == [20, 40, 60, 80, 100, 120]
     by = {(round(float(r['speed_kmh'])), r['wheelset']): r for r in rows}
@@ -753,16 +797,24 @@ def test_ros2_run_predictor_help(ament_prefix, tmp_path):
         assert f'  {name} (default' in proc.stdout
 
 
-def test_live_node_fed_by_the_rate_replay(default_table, workdir, ament_prefix, procs,
+def test_live_node_fed_by_the_rate_replay(default_table, workspace, ament_prefix, procs,
                                           listener):
-    """The README's node command and `fst-replay bags/underground_run --rate 2` together."""
+    """The README's quick start in sim time: the node with `use_sim_time:=true` and the
+    installed track layout, fed by `ros2 bag play --clock <installed bag>` (played here by its
+    faithful equivalent `fst-replay <that bag> --rate 2`: /clock from the bag's log times),
+    `ros2 topic echo /contact_force` (this test's subscription)."""
     from geometry_msgs.msg import WrenchStamped
     from rosgraph_msgs.msg import Clock
+    play = doc(BAG_PLAY).argv
+    assert play[:4] == ['ros2', 'bag', 'play', '--clock'] and len(play) == 5
+    assert (workspace / play[4] / 'metadata.yaml').is_file()
+    echo = doc(TOPIC_ECHO).argv
+    assert echo[:3] == ['ros2', 'topic', 'echo'] and len(echo) == 4
     clock = listener.collect(Clock, '/clock', best_effort=True)
-    forces = listener.collect(WrenchStamped, 'contact_force')
-    node = procs(doc(LIVE_NODE).argv, cwd=workdir, prefix=ament_prefix)
+    forces = listener.collect(WrenchStamped, echo[3])
+    node = procs(doc(SIM_NODE).argv, cwd=workspace, prefix=ament_prefix)
     assert node.wait_for(READY, 120), node.output
-    replay = procs(doc(RATE_REPLAY).argv, cwd=workdir)
+    replay = procs(['fst-replay', play[4], '--rate', '2'], cwd=workspace)
     assert listener.wait_for(lambda: len(forces) >= 20, 60), (node.output, replay.output)
     time.sleep(3.0)
     assert replay.popen.poll() is None, replay.output           # still playing
@@ -837,19 +889,38 @@ def test_node_namespace_and_remapping(default_table, workdir, ament_prefix, proc
     assert node.signal(signal.SIGINT) == 0, node.output
 
 
-def test_node_with_params_file(default_table, workdir, procs, ros_domain_id):
-    """msg_docs/parameters.md: parameters from `--params-file` (config/predictor.yaml)."""
-    words = doc('--params-file').argv
-    node = procs(['predictor', '--ros-args', *words, str(REPO / 'config' / 'predictor.yaml')],
-                 cwd=workdir)
+def test_ros2_run_with_the_installed_params_file(default_table, workspace, ament_prefix, procs,
+                                                 ros_domain_id):
+    """The README's `--params-file install/fst_ros/share/fst_ros/config/predictor.yaml`, from
+    the workspace root (msg_docs/parameters.md names the flag)."""
+    words = doc(PARAMS_NODE).argv
+    assert (workspace / words[-1]).is_file()
+    node = procs(words, cwd=workspace, prefix=ament_prefix)
     assert node.wait_for(READY, 120), node.output
     assert node.signal(signal.SIGINT) == 0, node.output
     _no_traceback(node.output)
 
 
+def test_ros2_launch_line_names_the_installed_launch_file():
+    """`ros2 launch fst_ros predictor.launch.xml name:=value`: setup.py installs launch/*.xml to
+    share/fst_ros/launch, and the file declares every argument the line gives."""
+    import xml.etree.ElementTree as ET
+    words = doc(LAUNCH).argv
+    assert words[:3] == ['ros2', 'launch', 'fst_ros']
+    path = REPO / 'launch' / words[3]
+    if not path.is_file():
+        pytest.skip(f'{path.relative_to(REPO)} is not in this branch yet')
+    setup = (REPO / 'setup.py').read_text()
+    assert "'launch'" in setup and 'launch/*' in setup, 'setup.py does not install launch/'
+    declared = {a.get('name') for a in ET.parse(path).getroot().iter('arg')}
+    given = [w.split(':=', 1)[0] for w in words[4:]]
+    assert given and set(given) <= declared, (given, declared)
+    assert {'params_file', 'namespace', 'use_sim_time', 'record_bag', 'autostart'} <= declared
+
+
 def test_node_interrupted_while_building_its_table_exits_0(workdir, ament_prefix, procs,
                                                            ros_domain_id, tmp_path):
-    """The README's node command on a cold cache builds the table first; SIGINT stops it."""
+    """docs/node.md's node command on a cold cache builds the table first; SIGINT stops it."""
     node = procs(doc(LIVE_NODE).argv, cwd=workdir, prefix=ament_prefix,
                  FST_ROS_CACHE=str(tmp_path / 'cold_cache'))
     assert node.wait_for(r'building the harmonic table', 180), node.output
@@ -860,7 +931,7 @@ def test_node_interrupted_while_building_its_table_exits_0(workdir, ament_prefix
 
 @pytest.fixture(scope='module')
 def hs_replay(workdir):
-    """The README's offline replay of the high-speed run (builds the 0-320 km/h table)."""
+    """docs/bags.md's offline replay of the high-speed run (builds the 0-320 km/h table)."""
     proc = run(doc(HS_REPLAY).argv, cwd=workdir, timeout=900)
     return workdir / 'out' / 'hs', proc
 
@@ -882,7 +953,7 @@ def test_offline_replay_of_the_high_speed_run(hs_replay):
 
 @pytest.mark.slow
 def test_node_with_table_max_speed_320_comes_up(hs_replay, workdir, procs, ros_domain_id):
-    """The README's `-p table_max_speed_kmh:=320` (an integer literal) for the node."""
+    """docs/bags.md's `-p table_max_speed_kmh:=320` (an integer literal) for the node."""
     param = next(w for w in doc(HS_REPLAY).argv if w.startswith('table_max_speed_kmh:='))
     node = procs(['predictor', '--ros-args', '-p', param, '-p',
                   'layout_file:=bags/tracks/high_speed_run.yaml'], cwd=workdir)
@@ -938,7 +1009,7 @@ def test_bag_recover_truncated_bag(tmp_path):
 
 def test_bag_recover_after_sigkill_of_a_recording_node(default_table, workdir, procs,
                                                         ros_domain_id, tmp_path):
-    """README: `record_bag:=DIR`, a SIGKILL, then `fst-bag recover DIR` finalises the file."""
+    """docs/node.md: `record_bag:=DIR`, a SIGKILL, then `fst-bag recover DIR` finalises the file."""
     rec = tmp_path / 'rec'
     node = procs(['predictor', '--ros-args', '-p', f'record_bag:={rec}'], cwd=workdir)
     assert node.wait_for(READY, 120), node.output

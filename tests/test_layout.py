@@ -45,7 +45,8 @@ def test_ament_index_knows_the_package(colcon_install):
 
 def test_config_and_docs_are_installed(colcon_install, repo_root):
     share = colcon_install / 'fst_ros' / 'share' / 'fst_ros'
-    for sub, pattern in (('config', '*.yaml'), ('msg_docs', '*.md')):
+    for sub, pattern in (('config', '*.yaml'), ('msg_docs', '*.md'), ('docs', '*.md'),
+                         ('bags/tracks', '*.yaml')):
         expected = sorted(p.name for p in (repo_root / sub).glob(pattern))
         assert sorted(p.name for p in (share / sub).glob(pattern)) == expected
 

@@ -1,8 +1,9 @@
 """The README's reference numbers are the code's.
 
-Every figure of README.md "### Reference results", the decay times of "When the node's
-quasi-steady assumption holds" and the table "Validation against the time-domain model" is
-read from README.md (regular expressions on its sentences) and compared with the value the
+Every figure of "Reference results", the decay times of "When the node's quasi-steady
+assumption holds" and the table "Validation against the time-domain model" (docs/physics.md,
+found by heading through tests/userdocs.py) is read from the text (regular expressions on its
+sentences) and compared with the value the
 library computes for the reference parameter set, to the precision printed: a number printed
 with d decimals must be the computed value rounded to d decimals. The FE columns of the
 validation table are compared with the figures the FE test measures and asserts
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import userdocs
 
 from fst_ros.track import continuous, stationary
 from fst_ros.track import periodic_fourier as pf
@@ -27,15 +29,13 @@ NM = 1e9
 NUM = r'(\d+(?:\.\d+)?)'
 
 
-def _text(heading, next_heading):
-    """README text between two headings, whitespace collapsed to single spaces."""
-    text = (REPO / 'README.md').read_text()
-    body = text.split(heading, 1)[1].split(next_heading, 1)[0]
-    return ' '.join(body.split())
+def _text(heading):
+    """The documented section under ``heading``, whitespace collapsed to single spaces."""
+    return ' '.join(userdocs.section(heading).split())
 
 
-REFERENCE = _text('### Reference results', '### Validation against the time-domain model')
-VALIDATION = _text('### Validation against the time-domain model', '## The ROS 2 node')
+REFERENCE = _text('Reference results')
+VALIDATION = _text('Validation against the time-domain model')
 
 
 def _find(pattern, text=REFERENCE):
@@ -218,7 +218,7 @@ def _validation_rows():
     """{(speed km/h, zeta): cells} of the README validation table (ranges keyed by the lower
     speed of the range text, e.g. '40–300 km/h')."""
     rows = {}
-    for line in (REPO / 'README.md').read_text().splitlines():
+    for line in userdocs.section('Validation against the time-domain model').splitlines():
         m = re.match(r'\| (\d+)(?:–(\d+))? km/h \| ([\d.]+) \|(.*)\|\s*$', line)
         if m:
             rows[m.group(0).split('|')[1].strip(), float(m.group(3))] = [

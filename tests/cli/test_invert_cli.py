@@ -1,9 +1,9 @@
-"""The fst-invert command line: the documented runs (and the README's table), bad input.
+"""The fst-invert command line: the documented runs (and the documented table), bad input.
 
-The documented lines (README, "### `fst-invert`") are run word for word (DIR replaced by a
+The documented lines (docs/invert.md, section "`fst-invert`") are run word for word (DIR replaced by a
 temporary path). The default run (three speeds, three tracks, n_mu 8, the slab histories)
-is ``slow`` (measured 55 s wall on a quiet machine) and pins every number of the README's
-insertion-loss table and load-sharing sentence.
+is ``slow`` (measured 55 s wall on a quiet machine) and pins every number of the
+documented insertion-loss table and load-sharing sentence.
 """
 import csv
 import json
@@ -19,6 +19,8 @@ from fst_ros.invert.spectrum import insertion_loss
 from fst_ros.roughness.spectra import spectrum
 from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import TrainParams
+
+import userdocs
 
 REPO = Path(__file__).resolve().parents[2]
 DOC_DEFAULT = 'fst-invert --out DIR'
@@ -42,8 +44,7 @@ def _num(text):
 
 
 def _readme_section():
-    text = (REPO / 'README.md').read_text()
-    return text.split('### `fst-invert`', 1)[1].split('\n## ', 1)[0]     # to the next section
+    return userdocs.section('`fst-invert`')
 
 
 def _png(path):
@@ -94,7 +95,7 @@ def test_documented_default_run(default_run):
     assert round(float(r10['il_discrete_roughness_only_dB']), 1) == -4.6
     # load sharing at 80 km/h (the README's sentence)
     hist = summary['speeds'][2]['slab_history']
-    text = ' '.join((REPO / 'README.md').read_text().split())
+    text = ' '.join(userdocs.text().split())
     m = re.search(r'carries up to ([\d.]+) kN, ([\d.]+) times the wheel load', text)
     assert m and round(hist['peak_discrete_N'] / 1e3, 1) == float(m.group(1))
     assert round(hist['peak_discrete_N'] / hist['static_N'], 3) == float(m.group(2))

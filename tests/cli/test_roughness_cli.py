@@ -1,9 +1,9 @@
 """The fst-roughness command line: the documented usage lines, output consistency, bad input.
 
-The documented lines (README) are the constants below, run word for word (DIR, FILE replaced
-by temporary paths). The car runs at a reduced band (--length 12 --lambda-min 0.5: seconds);
-the full default band (ISO 3095, 60 m, lambda_min 0.1 m) runs for the half vehicle only
-(``slow``: measured 34 s wall; the car at that band takes 173 s and is not run).
+The documented lines (docs/roughness.md) are the constants below, run word for word (DIR, FILE
+replaced by temporary paths). The car runs at a reduced band (--length 12 --lambda-min 0.5:
+seconds); the full default band (ISO 3095, 60 m, lambda_min 0.1 m) runs for the half vehicle
+only (``slow``: measured 34 s wall; the car at that band takes 173 s and is not run).
 """
 import csv
 import json
@@ -23,7 +23,7 @@ from fst_ros.roughness.spectra import generate_profile, spectrum
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'config'
 
-#: the command lines documented in the README
+#: the command lines documented in docs/roughness.md
 DOC_DEFAULT = 'fst-roughness --spectrum iso3095 --speed 80 --out DIR'
 DOC_CAR = ('fst-roughness --spectrum cnossos-average --length 12 --lambda-min 0.5 --train '
            '--speed 60 --speed 120 --out DIR')

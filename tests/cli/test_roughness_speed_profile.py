@@ -1,10 +1,10 @@
 """fst-roughness --speed-profile: a train braking over a measured rough rail (quasi-steady).
 
-The documented lines (README) are the constants below, run word for word (FILE, SPEEDS, DIR
-replaced by temporary paths). They use a small roughness table (6 speeds 20-70 km/h,
-lambda >= 0.5 m, f <= 40 Hz) and a 5 km/h smooth-rail table, built once into the session's
-hermetic cache by the first run (measured about 55 + 35 s on 2 shared cores; later runs load
-them and take a few seconds).
+The documented lines (docs/roughness.md) are the constants below, run word for word (FILE,
+SPEEDS, DIR replaced by temporary paths). They use a small roughness table (6 speeds 20-70
+km/h, lambda >= 0.5 m, f <= 40 Hz) and a 5 km/h smooth-rail table, built once into the
+session's hermetic cache by the first run (measured about 55 + 35 s on 2 shared cores; later
+runs load them and take a few seconds).
 """
 import csv
 import json
@@ -20,7 +20,7 @@ from fst_ros.roughness.spectra import generate_profile, spectrum
 
 SMALL = ('--table-speeds 20,30,40,50,60,70 --table-lambda-min 0.5 --table-f-max 40 '
          '--smooth-step-kmh 5')
-#: the command lines documented in the README
+#: the command lines documented in docs/roughness.md
 DOC_SPEED_PROFILE = f'fst-roughness --profile FILE --speed-profile SPEEDS {SMALL} --out DIR'
 DOC_CONSTANT = (f'fst-roughness --profile FILE --speed-profile SPEEDS {SMALL} --step-m 0.025 '
                 f'--out DIR')

@@ -1,7 +1,7 @@
-"""The fst-sweep command line: the documented run (and the README's table), workers, vehicles,
-figures, bad input.
+"""The fst-sweep command line: the documented run (and the documented table), workers,
+vehicles, figures, bad input.
 
-The README's line (section "Design sweeps (fst-sweep)") runs word for word with DIR replaced
+The documented line (docs/sweeps.md, section "Design sweeps (fst-sweep)") runs word for word with DIR replaced
 (and ``--workers 1 --no-progress`` added: one core), and pins every number of its table.
 """
 import csv
@@ -16,6 +16,8 @@ import pytest
 from fst_ros.cli import sweep as cli
 from fst_ros.cli import sweep_figures
 from fst_ros.design.point import METRICS
+
+import userdocs
 
 REPO = Path(__file__).resolve().parents[2]
 DOC = ('fst-sweep --grid L=5,6 --grid k2=25e6,50e6 --speed 60 --lambda-min 0.4 '
@@ -44,8 +46,7 @@ def _png(path):
 
 
 def _readme_table():
-    text = (REPO / 'README.md').read_text()
-    section = text.split('## Design sweeps (fst-sweep)', 1)[1].split('\n## ', 1)[0]
+    section = userdocs.section('Design sweeps (fst-sweep)')
     assert ' '.join(DOC.split()) in ' '.join(section.split())
     return [[c.strip() for c in ln.strip().strip('|').split('|')]
             for ln in section.splitlines() if re.match(r'\| \d', ln)]

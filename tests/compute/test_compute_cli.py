@@ -1,4 +1,4 @@
-"""The README's scale-out commands, word for word (placeholders substituted): a roughness table
+"""The scale-out commands of docs/scale_out.md, word for word (placeholders substituted): a roughness table
 on a 2-worker LocalCluster, a sweep on a scheduler started elsewhere (here: by the test); the
 compute options' bad values."""
 import json
@@ -15,6 +15,8 @@ from fst_ros.compute import SerialBackend, using
 from fst_ros.roughness.table import RoughnessTable, build_roughness_table
 from fst_ros.track.params import TrackParams
 
+import userdocs
+
 pytestmark = pytest.mark.usefixtures('restore_environment')
 
 REPO = Path(__file__).resolve().parents[2]
@@ -25,7 +27,7 @@ SWEEP = ('fst-sweep --grid L=5,6 --grid k2=25e6,50e6 --speed 60 --lambda-min 0.4
 
 
 def documented(line, **subs):
-    section = (REPO / 'README.md').read_text().split('## Scale-out', 1)[1].split('\n## ', 1)[0]
+    section = userdocs.section('Scale-out')
     assert line in section
     return [str(subs.get(w, w)) for w in shlex.split(line)]
 
