@@ -872,6 +872,7 @@ def test_bare_node_name_and_topics(default_table, workdir, ament_prefix, procs, 
     pubs, subs = _topics_of(listener, '/')
     assert {'/contact_force', '/rail_displacement', '/diagnostics'} <= pubs
     assert {'/speed', '/position'} <= subs
+    assert not pubs & {'/tf', '/tf_static'}     # msg_docs: `track` is not a TF frame
     assert node.signal(signal.SIGINT) == 0, node.output
     _no_traceback(node.output)
 

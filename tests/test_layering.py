@@ -1,6 +1,6 @@
 """The package's layering: each layer imports only the layers below it, rclpy only in ros/.
 
-Layers, lowest first (the map in ``fst_ros/__init__.py`` and the README's package layout):
+Layers, lowest first (the map in ``fst_ros/__init__.py`` and docs/package_layout.md):
 physics (track, vehicle, roughness, invert, design, timedomain, and the top-level helpers)
 < msgs < bag < predict, sim < ros < cli. Every ``import`` statement counts, also those inside
 functions.

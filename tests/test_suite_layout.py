@@ -43,7 +43,7 @@ def _run_tests(*args):
 
 
 def test_run_tests_runs_a_subset_in_both_phases():
-    """The README's ``scripts/run_tests.sh tests/vehicle tests/invert`` form, on a subset that
+    """docs/testing.md's ``scripts/run_tests.sh tests/vehicle tests/invert`` form, on a subset that
     has tests in the parallel phase and none in the serial one (exit 0), and on one that
     selects nothing in either (pytest's exit 5)."""
     run = _run_tests('tests/test_suite_layout.py', '-k', 'imports_a_conftest')

@@ -13,14 +13,14 @@ wheelset at once, a few tens of microseconds.
 **Error.** At constant speed the error against the offline answer is that of the table
 (interpolation in v and mu at fixed frequency), of the speed grid (at fixed chainage the force
 of a roughness line sweeps through the resonances as v changes) and of the chainage grid;
-:meth:`SectionRoughness.check` measures it against direct solves at off-grid speeds and the
-README states it. Under acceleration the steady response is that of the instantaneous speed:
-like the smooth-rail prediction (:mod:`fst_ros.vehicle.online`), a lightly damped mode
-(decay time tau) makes the true force that of a speed about ``|a| tau`` earlier, so the
-quasi-steady error is estimated as ``|a| tau |dF/dv|`` with dF/dv from the speed grid at the
-current chainage (:meth:`SectionRoughness.evaluate`). For roughness tau is that of the modes
-the band excites (:mod:`fst_ros.roughness.quasi_steady`: the slab on its bearings, 0.14 s on
-the reference track), not the vehicle's slowest mode, which lies below the band.
+:meth:`SectionRoughness.check` measures it against direct solves at off-grid speeds and
+docs/roughness.md states it. Under acceleration the steady response is that of the
+instantaneous speed: like the smooth-rail prediction (:mod:`fst_ros.vehicle.online`), a lightly
+damped mode (decay time tau) makes the true force that of a speed about ``|a| tau`` earlier, so
+the quasi-steady error is estimated as ``|a| tau |dF/dv|`` with dF/dv from the speed grid at
+the current chainage (:meth:`SectionRoughness.evaluate`). For roughness tau is that of the
+modes the band excites (:mod:`fst_ros.roughness.quasi_steady`: the slab on its bearings, 0.14 s
+on the reference track), not the vehicle's slowest mode, which lies below the band.
 
 Memory: ``4 n_v n_w N`` bytes per quantity (force and rail), N = (section + train length) /
 dx; e.g. 700 m at 1.25 cm, 33 speeds, the car: 2 x 30 MB.

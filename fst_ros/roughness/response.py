@@ -39,7 +39,7 @@ length (~1 cm) is outside the default band.
 (:data:`DEFAULT_BAND`: the coupling beyond it is below 2e-5 of max |H| on the reference track)
 and centred on the components' harmonics (the shift identity), and the coupling is solved
 (:func:`.bloch.solve_bloch`). Without ``f_max`` the cost grows with the number of harmonics
-``L / lambda_min`` squared: about 1-10 s per mu at 0.1 m (see the README).
+``L / lambda_min`` squared: about 1-10 s per mu at 0.1 m (docs/roughness.md).
 
 Conventions: N, m, m/s; contact force compressive positive; displacements and roughness
 downward positive; the slab phase of wheelset 1 is ``x - joint`` (m) with a slab joint at

@@ -14,7 +14,7 @@ frequency f (its own ``kappa_i = f L / v_i``, cubic Lagrange on the kappa grid),
 are combined by cubic Lagrange in v over the four nearest grid speeds. At fixed frequency the
 moving-load receptance depends on v only through the Doppler effect, smoothly and weakly
 (strongest near the cut-on frequencies); at fixed wavenumber it would sweep through every
-resonance. The measured errors are in the table's ``meta`` and the README.
+resonance. The measured errors are in the table's ``meta`` and docs/roughness.md.
 
 **Low speeds: phase modification.** Below the lowest grid speed ``v_c`` (the crossover) the
 receptance is the phase modification of the stationary receptance,
@@ -23,7 +23,7 @@ harmonic receptance at f (the Periodic-Fourier pass at v = 0: the v -> 0 limit a
 frequency), tabulated on a frequency grid (spacing :data:`PM_DF`) up to ``v_c / lambda_min``.
 Its error is first order in v and grows where the excitation band reaches the first cut-on
 frequency (18.75 Hz on the reference track): v_c is chosen where it stays within
-:data:`PM_TARGET` of the rms dynamic force (README).
+:data:`PM_TARGET` of the rms dynamic force (docs/roughness.md).
 
 Files are ``.npz`` with a JSON header (track, offsets and digests, grid, band, n_mu, f_max,
 lambda_min, quadrature, fst_ros version, the request key); loading refuses another format,

@@ -151,7 +151,7 @@ def test_unusable_table_file_is_refused_and_left_alone(kind, tmp_path, small_tab
 
 
 def test_node_accepts_an_integer_literal_for_a_double(ros, tmp_path):
-    """The README's `-p table_max_speed_kmh:=320` killed the node (InvalidParameterType)."""
+    """docs/bags.md's `-p table_max_speed_kmh:=320` killed the node (InvalidParameterType)."""
     from rclpy.parameter import Parameter
     node = ros.add(predictor.PredictorNode(context=ros.ctx, parameter_overrides=[
         Parameter('table_max_speed_kmh', value=30), Parameter('table_step_kmh', value=5),

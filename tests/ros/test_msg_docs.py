@@ -59,3 +59,22 @@ def test_wheelset_topics_expand_the_documented_template():
     assert names == [f'wheelset_{j}/{leaf}' for j in range(1, 5)
                      for leaf in ('contact_force', 'rail_displacement')]
     assert all(t.direction == 'out' for t in wheelset_topics(2).values())
+
+
+def test_frames_section_says_where_every_force_acts():
+    """msg_docs/README.md, *Frames and points of action*: `track` is not a TF frame, and the
+    table names every force output (WrenchStamped, JointState efforts), whose pages link it."""
+    text = (DOCS / 'README.md').read_text()
+    section = text.split('## Frames and points of action', 1)[1].split('\n## ', 1)[0]
+    assert 'not a TF frame' in section and '`/tf`' in section
+    rows = re.findall(r'^\| `([^`]+)`', section, re.M)
+    forces = {t.name for t in (*TOPICS.values(), *WHEELSET_TOPICS.values(),
+                               *INVERT_TOPICS.values())
+              if t.direction == 'out' and t.type in ('geometry_msgs/msg/WrenchStamped',
+                                                    'sensor_msgs/msg/JointState')}
+    template = {re.sub(r'wheelset_\d+/', 'wheelset_<j>/', n) for n in forces}
+    assert template <= set(rows), template - set(rows)
+    for _, _, _, page in _index_rows():
+        page_text = (DOCS / page).read_text()
+        if 'WrenchStamped' in page_text and 'out' in page_text:
+            assert '#frames-and-points-of-action' in page_text, page

@@ -1,11 +1,11 @@
 """The phase modification of the stationary receptance against the Periodic-Fourier method
 for the roughness-induced force: the measured error that sets the table's crossover speed
-(README "Low speeds: the phase modification").
+(docs/roughness.md, "Low speeds: the phase modification").
 
 A random profile (G = 1e-9 k^-3 m^2/(rad/m), wavelengths 0.1-4 m, 18 m period), the reference
 half vehicle; the error is rms(F_PM - F_PF) / rms(F_PF). Measured: 9.8e-4 at 5 km/h (below
 the first cut-on, 18.75 Hz, which the band reaches at 6.75 km/h) and 2.4e-2 at 10 km/h, for
-the README's 60 m profile; this 18 m one gives 1.03e-3 and 2.58e-2 (asserted within a
+the documented 60 m profile; this 18 m one gives 1.03e-3 and 2.58e-2 (asserted within a
 factor of 3).
 """
 import math

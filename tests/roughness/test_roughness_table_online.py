@@ -2,7 +2,7 @@
 modification below the crossover) and the online section precompute.
 
 A small table (6 speeds 20-70 km/h x 32 mu, lambda >= 0.5 m, f <= 40 Hz: ~17 s on 2 cores)
-keeps the suite fast; the default table's figures are in the README (benchmarks/).
+keeps the suite fast; the default table's figures are in docs/roughness.md (benchmarks/).
 Measured on it (the tolerances are about 3 times these): mu interpolation at a grid speed
 1.0e-8 of max |H|; 45 km/h (between grid speeds) 1.3e-5; the phase modification at 8 km/h
 against the direct Periodic-Fourier band 1.7e-4; the online section against the offline

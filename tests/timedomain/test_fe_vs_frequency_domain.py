@@ -18,7 +18,7 @@ pytestmark = pytest.mark.slow
 #: The agreement measured for each steady-state case (speed km/h, zeta), W = (M1+M2) g:
 #: ``force`` max |F_FE - F_FD| / W over the FE samples of one slab period, ``rail`` max
 #: |y_FE - y_FD| / max |y_FD| (rail under the wheel), ``dmf`` max |DMF_FE - DMF_FD| over the
-#: maximum and the minimum, ``fe_dmf`` the FE (max, min) DMF to the 5 decimals of the README
+#: maximum and the minimum, ``fe_dmf`` the FE (max, min) DMF to the 5 decimals of docs/physics.md
 #: table ("Validation against the time-domain model", which tests/test_readme_numbers.py
 #: checks against this table).
 MEASURED = {
