@@ -54,6 +54,27 @@ def invert_payloads(out, frame_id):
             cdr.wrench_stamped(out.stamp, frame_id, (0.0, 0.0, -float(inv.total))))
 
 
+def invert_relative_payload(out, frame_id):
+    """Serialized JointState of the loaded slabs in fixed slots relative to the leading
+    wheelset (``out.invert``), or None when no slab is loaded (published with
+    :func:`invert_payloads`).
+
+    name[i] = 'slab_<k>', from ahead to behind ('slab_+6' .. 'slab_+0' .. 'slab_-14' on 6 m
+    slabs: the same names in the same order in every message of a node's run,
+    :func:`fst_ros.predict.invert.slot_window`): slot k is the slab whose midpoint lies
+    nearest to k slab lengths ahead of the leading wheelset in the travel direction (0: the
+    slab under it, k < 0 behind). position[i] = that slab's lower joint (chainage, m; NaN:
+    no loaded slab in the slot), velocity empty, effort[i] = its force on the invert, z up
+    (N, negative; 0 when no slab is loaded there: below 1e-5 of the largest static wheelset
+    load, or no floating slab).
+    """
+    inv = out.invert
+    if inv is None or inv.slot_forces is None:
+        return None
+    return cdr.joint_state(out.stamp, frame_id, inv.slot_names, inv.slot_joints.tolist(), (),
+                           (0.0 - inv.slot_forces).tolist())
+
+
 def diagnostics_payload(statuses, now_ns, hardware_id):
     """Serialized DiagnosticArray (bytes) of engine statuses, deterministic (zero padding)."""
     return cdr.diagnostic_array(now_ns, '', [(level, name, message, hardware_id, values)

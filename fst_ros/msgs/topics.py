@@ -125,10 +125,14 @@ WHEELSET_TOPICS = {
 
 #: the force on the tunnel invert (``invert.enabled``, msg_docs/invert.md): the loaded slabs
 #: (name = '<section>/<j>', position = chainage of the slab's lower joint, effort = the
-#: force's z component, N, z up) and their total (WrenchStamped, force.z, N, z up)
+#: force's z component, N, z up), their total (WrenchStamped, force.z, N, z up) and the
+#: same slabs in fixed slots relative to wheelset 1 (name = 'slab_<k>', the same in every
+#: message: the form a plotting tool can follow over time)
 INVERT_TOPICS = {
     'invert/slab_forces': Topic('invert/slab_forces', SLAB_FORCES_TYPE, 'out'),
     'invert/total_force': Topic('invert/total_force', FORCE_TYPE, 'out'),
+    'invert/slab_forces_relative': Topic('invert/slab_forces_relative', SLAB_FORCES_TYPE,
+                                         'out'),
 }
 
 

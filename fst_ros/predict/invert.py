@@ -38,13 +38,18 @@ PARTS = 'static + parametric (slab joints); roughness not included'
 
 @dataclass
 class InvertLoad:
-    """The loaded slabs of one prediction, in increasing chainage."""
+    """The loaded slabs of one prediction, in increasing chainage; and the same slabs in the
+    fixed slots of :func:`slot_window` (index k_hi - k: slot k, k slabs ahead of the leading
+    wheelset)."""
 
     names: tuple                 #: '<section>/<j>' of each slab
     joints: np.ndarray           #: chainage of each slab's lower joint, m (slab: [x, x + L))
     forces: np.ndarray           #: force on the invert, N, downward +
     total: float                 #: their sum, N, downward +
     sections: str                #: the section(s) holding them, ' + ' joined
+    slot_names: tuple = ()       #: the fixed names 'slab_<k>', ahead to behind (slot_window)
+    slot_forces: np.ndarray | None = None   #: force per slot, N, downward + (0: none loaded)
+    slot_joints: np.ndarray | None = None   #: lower joint per slot, m (NaN: none loaded)
 
 
 @dataclass
@@ -61,12 +66,19 @@ class Invert:
     window: dict = field(default_factory=lambda: dict(outputs=0, no_slab=0, computed=0,
                                                       wait_s=0.0))
     last: InvertLoad | None = None
+    slots: tuple = (0, -1)                 #: (k_lo, k_hi) of the relative slots (slot_window)
     _exact: tuple | None = None            #: (speed, phase) of the last one-section output
     _name_cache: dict = field(default_factory=dict, repr=False)
 
+    def __post_init__(self):
+        if self.table is not None and self.slots == (0, -1):
+            self.slots = slot_window(self.table)
+        self.slot_names = slot_names(*self.slots)
+
     def fresh(self):
         """A copy sharing the table with zeroed counters (a second engine)."""
-        return Invert(self.state, self.table, self.source, self.path, self.cached, self.lead)
+        return Invert(self.state, self.table, self.source, self.path, self.cached, self.lead,
+                      slots=self.slots)
 
     def evaluate(self, layout, x1, speed, v):
         """:class:`InvertLoad` for wheelset 1 at chainage x1 (m), signed input speed (m/s) and
@@ -117,6 +129,7 @@ class Invert:
                               np.concatenate([p[0].joint_m + L * _range(p[1], p[2])
                                               for p in parts]),
                               forces, float(forces.sum()), ' + '.join(p[0].name for p in parts))
+        self._relative(load, x_ref, 1.0 if speed >= 0.0 else -1.0, L)
         self._exact = None
         if inside and len(parts) == 1:          # every loaded slab exists: the exact check
             J = parts[0][0].joint_m
@@ -124,6 +137,26 @@ class Invert:
         self._count('outputs')
         self.last = load
         return load
+
+    def _relative(self, load, x_lead, ahead, L):
+        """Fill ``load``'s fixed relative slots (:func:`slot_window`): slot k holds the
+        loaded slab whose midpoint lies nearest to k L ahead of the leading wheelset at
+        ``x_lead`` (m; ``ahead`` +1 in +x travel, -1 in -x); 0 N / NaN where none is. Two
+        slabs of sections with offset joint grids can share a slot at a section boundary:
+        it carries their summed force and one of their joints."""
+        k_lo, k_hi = self.slots
+        n = k_hi - k_lo + 1
+        k = np.floor(ahead * (load.joints + 0.5 * L - x_lead) / L + 0.5).astype(np.intp)
+        idx = k_hi - k                       # slots ordered from ahead to behind
+        keep = (idx >= 0) & (idx < n)        # always, by slot_window; kept safe anyway
+        joints, forces = load.joints, load.forces
+        if not keep.all():
+            idx, joints, forces = idx[keep], joints[keep], forces[keep]
+        load.slot_names = self.slot_names
+        load.slot_forces = np.bincount(idx, weights=forces, minlength=n)
+        slot_joints = np.full(n, math.nan)
+        slot_joints[idx] = joints
+        load.slot_joints = slot_joints
 
     def _names(self, section, j0, j1):
         """('<section>/<j0>', ..., '<section>/<j1>'), cached (the set changes once a slab)."""
@@ -172,6 +205,33 @@ class Invert:
             w[k] = 0
         w['wait_s'] = 0.0
         return (STATUS_NAME, level, '; '.join(notes), values)
+
+
+def slot_window(table):
+    """(k_lo, k_hi): the relative slots that can hold a loaded slab of ``table``.
+
+    Slot k is the slab whose midpoint lies nearest to k L ahead of the leading wheelset (L =
+    slab length; k > 0 ahead in the travel direction, 0 the slab under it, k < 0 behind).
+    A loaded slab's position s of the leading wheelset from its (mirrored) lower joint lies
+    in the table's s grid [s0, s_end], and its midpoint is L/2 - s ahead of that wheelset:
+    k = round(1/2 - s / L), in both directions. The window is fixed for the table (the same
+    names in every message); k_hi depends only on L (the grid starts
+    :data:`~fst_ros.invert.online.AHEAD_M` ahead: 6 for 6 m slabs), so slab_+0 keeps its
+    index (k_hi) whatever the speed range or train.
+    """
+    L = table.track.L
+    s0, s1 = table.s0, table.s0 + table.ds * (table.n_s - 1)
+    return _round(0.5 - s1 / L), _round(0.5 - s0 / L)
+
+
+def slot_names(k_lo, k_hi):
+    """('slab_<k>', ...) from ahead to behind: 'slab_+6', ..., 'slab_+0', 'slab_-1', ..."""
+    return tuple(f'slab_{k:+d}' for k in range(k_hi, k_lo - 1, -1))
+
+
+def _round(u):
+    """floor(u + 1/2) as int: the slot rule of :meth:`Invert._relative`."""
+    return int(math.floor(u + 0.5))
 
 
 def _range(j0, j1):

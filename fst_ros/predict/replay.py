@@ -8,7 +8,8 @@ input topics as recorded (with their recorded offered QoS and type hash),
 ``/contact_force`` and ``/rail_displacement`` (the bytes the node would publish, logged at
 the input's receive time; with a ``train_file`` also ``/wheelset_<j>/contact_force`` and
 ``/wheelset_<j>/rail_displacement`` of every wheelset; with ``invert.enabled``
-``/invert/slab_forces`` and ``/invert/total_force`` whenever a slab is loaded) and
+``/invert/slab_forces``, ``/invert/total_force`` and ``/invert/slab_forces_relative``
+whenever a slab is loaded) and
 ``/diagnostics`` every ``diagnostics_period_s`` of bag time; the outputs carry the QoS the
 node publishes with and the installed type's hash. A summary (JSON + text; per wheelset too
 for a train, and the invert's range) and a PNG plot against chainage are written next to
@@ -47,6 +48,7 @@ DISPLACEMENT_TOPIC = msg_topics.TOPICS['displacement'].absolute
 DIAGNOSTICS_TOPIC = msg_topics.TOPICS['diagnostics'].absolute
 SLAB_FORCES_TOPIC = msg_topics.INVERT_TOPICS['invert/slab_forces'].absolute
 TOTAL_FORCE_TOPIC = msg_topics.INVERT_TOPICS['invert/total_force'].absolute
+RELATIVE_SLABS_TOPIC = msg_topics.INVERT_TOPICS['invert/slab_forces_relative'].absolute
 
 
 @dataclass
@@ -176,6 +178,8 @@ def replay(bag, out, params, *, progress=None, log=print):
                 if slabs is not None:
                     writer.write(SLAB_FORCES_TOPIC, slabs[0], recv)
                     writer.write(TOTAL_FORCE_TOPIC, slabs[1], recv)
+                    writer.write(RELATIVE_SLABS_TOPIC, m.invert_relative_payload(out_pred, frame),
+                                 recv)
                 _collect(result, out_pred)
             result.inputs[msg.topic] = result.inputs.get(msg.topic, 0) + 1
             done += 1

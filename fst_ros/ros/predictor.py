@@ -97,7 +97,8 @@ class PredictorNode(Node):
             self.pub_invert = tuple(
                 self.create_publisher(cls, topics.INVERT_TOPICS[key].name, OUTPUT_QOS)
                 for cls, key in ((JointState, 'invert/slab_forces'),
-                                 (WrenchStamped, 'invert/total_force')))
+                                 (WrenchStamped, 'invert/total_force'),
+                                 (JointState, 'invert/slab_forces_relative')))
         qos = input_qos(self.p['input_reliability'])
         self.bag = None
         if self.p['record_bag']:
@@ -174,7 +175,8 @@ class PredictorNode(Node):
 
         * outputs (``contact_force``, ``rail_displacement``, ``/diagnostics``; with a train
           also every ``wheelset_<j>/contact_force`` and ``wheelset_<j>/rail_displacement``;
-          with ``invert.enabled`` ``invert/slab_forces`` and ``invert/total_force``):
+          with ``invert.enabled`` ``invert/slab_forces``, ``invert/total_force`` and
+          ``invert/slab_forces_relative``):
           this node's
           own publishers, added at open (the graph lists a local publisher at once; should it
           not, the graph's form of the QoS the node publishes with,
@@ -290,8 +292,10 @@ class PredictorNode(Node):
             pub_d.publish(d)
         slabs = m.invert_payloads(out, self.frame) if self.pub_invert else None
         if slabs is not None:
+            relative = m.invert_relative_payload(out, self.frame)
             self.pub_invert[0].publish(slabs[0])
             self.pub_invert[1].publish(slabs[1])
+            self.pub_invert[2].publish(relative)
         self.engine.record_latency(time.perf_counter() - t0)
         if self.bag is not None:
             now = self._now()
@@ -303,6 +307,7 @@ class PredictorNode(Node):
             if slabs is not None:
                 self._record('invert/slab_forces', slabs[0], now)
                 self._record('invert/total_force', slabs[1], now)
+                self._record('invert/slab_forces_relative', relative, now)
 
     def _publish_diagnostics(self):
         now = self._now()

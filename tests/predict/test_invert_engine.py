@@ -78,6 +78,8 @@ def test_half_vehicle_through_a_section_both_ways(small_table_file):
             assert tuple(reversed(b.invert.names)) == mirrored
             np.testing.assert_allclose(b.invert.forces[::-1], f.invert.forces, rtol=1e-9,
                                        atol=1e-6)
+    _check_slots(inv, xs, fwd, L)
+    _check_slots(inv, 260.0 - xs, back, L)
     name, level, message, values = inv.status()
     vals = dict(values)
     assert name == STATUS_NAME and level == 1 and 'computed on demand' in message
@@ -108,6 +110,27 @@ def test_train_across_two_sections_and_off_slab(small_train_table_file):
     vals = dict(inv.status()[3])
     assert vals['closure_N'] == 'n/a'                            # at a section's end
     assert outs[4].invert is None and 240.0 + last > 220.0       # every wheelset off slab
+    _check_slots(inv, [90.0, 150.0, 165.0, 230.0, 240.0], outs, 6.0)
+
+
+def _check_slots(inv, xs, outs, L):
+    """The relative slots (invert/slab_forces_relative) of engine outputs: fixed names from
+    ahead to behind, every loaded slab in the slot of its midpoint's distance ahead of the
+    leading wheelset in slab lengths, the same total."""
+    k_lo, k_hi = inv.slots
+    assert k_lo < 0 < k_hi and inv.slot_names[k_hi] == 'slab_+0'
+    assert inv.slot_names[0] == f'slab_+{k_hi}' and inv.slot_names[-1] == f'slab_{k_lo}'
+    for x, out in zip(xs, outs):
+        load = out.invert
+        if load is None:
+            continue
+        assert load.slot_names == inv.slot_names
+        ahead = 1.0 if out.speed >= 0 else -1.0
+        lead = 0.0 if ahead > 0 else inv.lead
+        k = np.rint(ahead * (load.joints + 0.5 * L - (x + lead)) / L).astype(int)
+        assert np.array_equal(load.slot_joints[k_hi - k], load.joints)
+        assert np.isfinite(load.slot_joints).sum() == len(load.names)
+        assert load.slot_forces.sum() == pytest.approx(load.total, rel=1e-12, abs=1e-9)
 
 
 def test_replay_writes_the_invert_topics_readable_by_mcap_and_rosbags(small_table_file,
@@ -120,15 +143,18 @@ def test_replay_writes_the_invert_topics_readable_by_mcap_and_rosbags(small_tabl
     n = len(res.invert)
     on_slab = sum(1 for y in res.rail if np.isfinite(y))
     assert n == on_slab > 500                    # every output on floating slab has slabs
-    slabs = '/invert/slab_forces'
+    slabs, relative = '/invert/slab_forces', '/invert/slab_forces_relative'
     with AnyReader([out]) as reader:
         conns = {c.topic: c for c in reader.connections}
-        assert conns[slabs].msgtype == 'sensor_msgs/msg/JointState'
+        assert conns[slabs].msgtype == conns[relative].msgtype == 'sensor_msgs/msg/JointState'
         assert conns['/invert/total_force'].msgtype == 'geometry_msgs/msg/WrenchStamped'
         assert conns[slabs].msgcount == conns['/invert/total_force'].msgcount == n
+        assert conns[relative].msgcount == n
         got = [reader.deserialize(raw, c.msgtype)
-               for c, _, raw in reader.messages([conns[slabs], conns['/invert/total_force']])]
-    js, totals = got[0::2], got[1::2]
+               for c, _, raw in reader.messages([conns[slabs], conns['/invert/total_force'],
+                                                 conns[relative]])]
+    js, totals, rel = got[0::3], got[1::3], got[2::3]
+    _check_relative(js, rel, res, L=6.0)
     for m, w, (x, total, biggest, count) in zip(js, totals, res.invert):
         assert len(m.name) == len(m.position) == len(m.effort) == count and not len(m.velocity)
         assert m.header == w.header and m.header.frame_id == 'track'
@@ -152,6 +178,30 @@ def test_replay_writes_the_invert_topics_readable_by_mcap_and_rosbags(small_tabl
     from fst_ros.predict.replay import summarize
     summary = summarize(res)['invert']
     assert summary['outputs'] == n and 'roughness not included' in summary['parts']
+
+
+def _check_relative(js, rel, res, L):
+    """invert/slab_forces_relative: the same names in every message (a tool can plot one
+    slot over time), and the same slabs as invert/slab_forces (+x travel: from ahead to
+    behind is decreasing chainage), each in the slot of its distance ahead of wheelset 1."""
+    names = list(rel[0].name)
+    ks = [int(n.removeprefix('slab_')) for n in names]
+    assert names[0] == 'slab_+6' and ks == list(range(6, ks[-1] - 1, -1)) and ks[-1] < -8
+    assert all(list(m.name) == names for m in rel)               # fixed, in every message
+    moved = set()
+    for m, r, (x, total, _, count) in zip(js, rel, res.invert):
+        assert r.header == m.header and not len(r.velocity)
+        assert len(r.position) == len(r.effort) == len(names)
+        loaded = np.isfinite(r.position)
+        assert loaded.sum() == count                             # one slab per slot
+        assert np.array_equal(r.position[loaded], m.position[::-1])   # the same slabs
+        assert np.array_equal(r.effort[loaded], m.effort[::-1])
+        assert np.all(r.effort[~loaded] == 0.0)
+        k = np.array(ks)[loaded]
+        mid = r.position[loaded] + 0.5 * L
+        assert np.all(np.abs(mid - (x + k * L)) <= 0.5 * L + 1e-9)
+        moved.add(tuple(m.name))
+    assert len(moved) > 20                 # while the slab names of slab_forces changed
 
 
 def test_invert_disabled_and_bad_table_files(small_table_file, tmp_path):

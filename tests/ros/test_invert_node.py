@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
@@ -22,6 +23,7 @@ from fst_ros.vehicle.table import HarmonicTable  # noqa: E402
 
 T0 = 1_700_000_000 * 10 ** 9
 SLABS, TOTAL = 'invert/slab_forces', 'invert/total_force'
+RELATIVE = 'invert/slab_forces_relative'
 
 
 def _stamp(msg):
@@ -64,19 +66,23 @@ def test_node_publishes_and_records_the_invert(ros, small_table_file, tmp_path):
     assert node.invert.state == 'on' and node.invert.table.complete     # built at start-up
     slabs = ros.collect(JointState, SLABS)
     totals = ros.collect(WrenchStamped, TOTAL)
+    relative = ros.collect(JointState, RELATIVE)
     diags = ros.collect(DiagnosticArray, '/diagnostics')
     samples = _samples()
     _publish(ros, samples)
     n = len(samples)
-    assert ros.wait_for(lambda: len(slabs) == n and len(totals) == n)
+    assert ros.wait_for(lambda: len(slabs) == n and len(totals) == n and len(relative) == n)
     table = HarmonicTable.load(small_table_file)
     params = {'invert.enabled': True, 'invert.table_file': '', 'invert.build': 'lazy'}
     engine = PredictorEngine(table, EngineConfig(),
                              invert=load_invert(params, table, log=lambda m: None))
-    for js, w, (stamp, v, x) in zip(slabs, totals, samples):
+    for js, w, r, (stamp, v, x) in zip(slabs, totals, relative, samples):
         engine.on_speed(stamp, 'track', v, stamp)
         ref = engine.on_position(stamp, 'track', x, stamp).invert
-        assert _stamp(js) == _stamp(w) == stamp and js.header.frame_id == 'track'
+        assert _stamp(js) == _stamp(w) == _stamp(r) == stamp and js.header.frame_id == 'track'
+        assert list(r.name) == list(relative[0].name) == list(ref.slot_names)  # fixed names
+        assert list(r.effort) == (0.0 - ref.slot_forces).tolist()
+        assert np.array_equal(r.position, ref.slot_joints, equal_nan=True)
         assert list(js.name) == list(ref.names)                  # 'everywhere/<j>'
         assert list(js.position) == ref.joints.tolist() and not list(js.velocity)
         assert list(js.effort) == (-ref.forces).tolist()         # bit for bit, z up
@@ -94,7 +100,8 @@ def test_node_publishes_and_records_the_invert(ros, small_table_file, tmp_path):
               for t in read_metadata(bag)['topics_with_message_count']}
     hashes = BagReader(bag).type_hashes()
     for name, typ in (('/' + SLABS, 'sensor_msgs/msg/JointState'),
-                      ('/' + TOTAL, 'geometry_msgs/msg/WrenchStamped')):
+                      ('/' + TOTAL, 'geometry_msgs/msg/WrenchStamped'),
+                      ('/' + RELATIVE, 'sensor_msgs/msg/JointState')):
         assert recorded[name].type == typ and stated[name]['message_count'] == n
         assert hashes[name] == type_description_hash(typ) and hashes[name].startswith('RIHS01_')
         qos = recorded[name].offered_qos_profiles

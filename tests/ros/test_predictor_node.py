@@ -146,7 +146,9 @@ def test_recording_stores_the_publishers_offered_qos_and_type_hash(ros, small_ta
     stated = {t['topic_metadata']['name']: t['topic_metadata']
               for t in read_metadata(bag)['topics_with_message_count']}
     assert sorted(recorded) == sorted(stated) == ['/contact_force', '/diagnostics',
-                                                  '/invert/slab_forces', '/invert/total_force',
+                                                  '/invert/slab_forces',
+                                                  '/invert/slab_forces_relative',
+                                                  '/invert/total_force',
                                                   '/position', '/rail_displacement', '/speed']
     assert _policies(recorded['/speed']) == [('best_effort', 'transient_local'),
                                              ('reliable', 'volatile')]
@@ -372,4 +374,5 @@ def test_sigterm_closes_the_bag_cleanly(ros_domain_id, small_table_file, tmp_pat
     assert counts['/diagnostics'] >= 3
     # an input is added at its first message: none came, so only the outputs are recorded
     assert sorted(counts) == ['/contact_force', '/diagnostics', '/invert/slab_forces',
-                              '/invert/total_force', '/rail_displacement']
+                              '/invert/slab_forces_relative', '/invert/total_force',
+                              '/rail_displacement']
