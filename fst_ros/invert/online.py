@@ -81,6 +81,14 @@ POINTS_PER_SLAB = 40
 AHEAD_M = 35.0
 
 
+def s_grid_start(L):
+    """First position s of an invert table's s grid (m, negative: wheelset 1 ahead of the
+    slab) for slab length ``L`` (m): AHEAD_M rounded up to whole grid steps of L /
+    POINTS_PER_SLAB."""
+    ds = L / POINTS_PER_SLAB
+    return -ds * math.ceil(AHEAD_M / ds)
+
+
 def behind_m(max_speed):
     """How far the s grid reaches behind the slab, beyond the last wheelset (m): 30 m + 0.45 m
     per km/h of the top speed (the wake of the dynamic part grows with speed; the measured
@@ -398,7 +406,7 @@ def empty_table(source, settings=None):
     _, offsets, loads = force_harmonics(source, 0)
     L = source.track.L
     ds = L / POINTS_PER_SLAB
-    s0 = -ds * math.ceil(AHEAD_M / ds)
+    s0 = s_grid_start(L)
     n_s = int(math.ceil((L - offsets.min() + behind_m(source.speeds[-1]) - s0) / ds)) + 1
     n_v, m = source.speeds.size, 2 * source.S + 1
     meta = dict(fst_ros_version=running_version(), quadrature=dataclasses.asdict(settings),

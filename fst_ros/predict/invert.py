@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fst_ros.invert.online import (REACH_TOL, InvertTable, cached_invert_table_path,
-                                   get_or_build_invert_table, save_merged)
+                                   get_or_build_invert_table, s_grid_start, save_merged)
 from fst_ros.paramset import ParameterError
 from fst_ros.vehicle.grid import TableError
 
@@ -222,6 +222,12 @@ def slot_window(table):
     L = table.track.L
     s0, s1 = table.s0, table.s0 + table.ds * (table.n_s - 1)
     return _round(0.5 - s1 / L), _round(0.5 - s0 / L)
+
+
+def first_slot(L):
+    """k_hi of :func:`slot_window` for slab length ``L`` (m): the index of 'slab_+0' in
+    invert/slab_forces_relative (6 for 6 m slabs), whatever the table's speeds or train."""
+    return _round(0.5 - s_grid_start(L) / L)
 
 
 def slot_names(k_lo, k_hi):
