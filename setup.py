@@ -20,6 +20,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'), _files('config/*.yaml')),
         (os.path.join('share', package_name, 'msg_docs'), _files('msg_docs/*.md')),
+        (os.path.join('share', package_name, 'launch'), _files('launch/*launch.[pxy][yma]*')),
+        (os.path.join('share', package_name, 'viz'), _files('viz/*.json') + _files('viz/*.xml')),
         (os.path.join('share', package_name, 'bags'), _files('bags/README.md')),
         (os.path.join('share', package_name, 'bags', 'layouts'), _files('bags/layouts/*.yaml')),
     ] + [(os.path.join('share', package_name, 'bags', os.path.basename(d)), _files(d + '/*'))
