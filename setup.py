@@ -21,6 +21,8 @@ setup(
         (os.path.join('share', package_name, 'config'), _files('config/*.yaml')),
         (os.path.join('share', package_name, 'msg_docs'), _files('msg_docs/*.md')),
         (os.path.join('share', package_name, 'docs'), _files('docs/*.md')),
+        (os.path.join('share', package_name, 'launch'), _files('launch/*launch.[pxy][yma]*')),
+        (os.path.join('share', package_name, 'viz'), _files('viz/*.json') + _files('viz/*.xml')),
         (os.path.join('share', package_name, 'bags'), _files('bags/README.md')),
         (os.path.join('share', package_name, 'bags', 'tracks'), _files('bags/tracks/*.yaml')),
     ] + [(os.path.join('share', package_name, 'bags', os.path.basename(d)), _files(d + '/*'))
