@@ -96,7 +96,7 @@ _TOP = ('bags', 'config', 'docs', 'msg_docs', 'fst_ros', 'tests', 'benchmarks', 
 _SHARE = ('install/fst_ros/', 'share/fst_ros/')
 #: paths documented ahead of the branch that adds them (issue 24: the Foxglove/PlotJuggler
 #: layouts); the test fails once one exists, so that its entry goes then
-_PENDING = {'viz/', 'viz/foxglove_layout.json', 'viz/plotjuggler_layout.xml'}
+_PENDING = set()
 
 
 def _documented_paths():
