@@ -22,6 +22,8 @@ fst_predictor:
     quasi_steady_tol: 1.0e-3     # [-] flag predictions whose estimated quasi-steady error
                                  #     exceeds this fraction of (M1+M2)g; 0 = no check
     stale_timeout_s: 0.5         # [s] an input older than this is stale
+    reorder_timeout_s: 0.2       # [s] longest wait of a position for the speed stamped at or
+                                 #     after it (separate inputs); 0 = no wait
     max_position_jump_m: 5.0     # [m] |dx - v dt| above this is reported as a position jump
     diagnostics_period_s: 1.0    # [s] period of /diagnostics
     record_bag: ""               # directory of the MCAP bag to record; empty = no recording

@@ -57,6 +57,9 @@ class EngineConfig:
     max_abs_chainage_m: float = 1e9      #: |chainage| beyond this is an invalid sample
     reanchor_after: int = 5              #: agreeing bad stamps that re-anchor an input
     loss_warn_fraction: float = 0.01     #: suspected loss (per window) that sets WARN
+    #: separate inputs: a position waits (node clock) for a speed stamped at or after it at
+    #: most this long (s); 0 = no wait (pairs with the speeds received so far)
+    reorder_timeout_s: float = 0.2
     #: a train's position input: 'leading_wheelset' (wheelset 1) or 'car_centre' (car 1)
     position_reference: str = 'leading_wheelset'
     layout: TrackLayout = field(default_factory=TrackLayout.everywhere)
@@ -70,6 +73,7 @@ def engine_config(params):
     return EngineConfig(
         track_frame=params['track_frame'], stale_timeout_s=params['stale_timeout_s'],
         max_position_jump_m=params['max_position_jump_m'], layout=layout,
+        reorder_timeout_s=params.get('reorder_timeout_s', EngineConfig.reorder_timeout_s),
         position_reference=params.get('position_reference', 'leading_wheelset'),
         solver=SolverConfig(speed_tol=params['speed_tol_mps'],
                             quasi_steady_tol=params['quasi_steady_tol'] or math.inf))
@@ -98,15 +102,23 @@ class PredictorEngine:
                        reanchor_after=self.config.reanchor_after)
         self.speed_in = InputMonitor('speed', **monitor)
         self.position_in = InputMonitor('position', **monitor)
-        # recent valid speeds (stamp, m/s) in stamp order: each position uses the latest one
-        # sampled at or before it, whatever order the two topics arrived in
+        # recent valid speeds (stamp, m/s, arrival number) in stamp order: each position uses
+        # the latest one sampled at or before it, whatever order the two topics arrived in
         self.speeds = deque(maxlen=64)
+        self.speed_count = 0            # speed messages received (their arrival numbers)
+        # (speed stamp sequence reached, arrival number of the speed message that reached it)
+        self.crossings = deque(maxlen=256)
+        # positions waiting for the speed that decides them (see feed):
+        # [stamp, chainage, verdict, recv, arrival number of the deciding speed or None]
+        self.held = deque()
+        self.ready = []                 # outputs released by clock_jumped, not yet returned
+        self.reorder_waits = deque(maxlen=2000)   # how long released positions waited (ns)
         self.last_position = None    # (stamp, chainage) of the latest valid position
         self.last_recv = None        # latest receive time (ns): a jump back resets the inputs
         self.latencies = deque(maxlen=2000)
         self.totals = dict(outputs=0, no_speed=0, stale_speed=0, jumps=0, backwards=0,
                            clamped=0, loss_of_contact=0, reversed=0, off_slab=0,
-                           not_quasi_steady=0, absurd=0, clock_resets=0)
+                           not_quasi_steady=0, absurd=0, clock_resets=0, reorder_timeouts=0)
         if self.train:
             self.totals['mixed_joints'] = 0
         self.window = dict.fromkeys(self.totals, 0)
@@ -131,20 +143,89 @@ class PredictorEngine:
         self.window[key] += 1
 
     def feed(self, kind, data, recv):
-        """Decode a serialized input of ``kind`` ('speed', 'position' or 'odometry') and process
-        it; returns an Output or None. Undecodable bytes are counted as invalid input."""
+        """Decode a serialized input of ``kind`` ('speed', 'position' or 'odometry') received at
+        ``recv`` (ns, node clock) and process it; returns the list of :class:`Output` it
+        releases (possibly empty). Undecodable bytes are counted as invalid input.
+
+        **Order across topics.** With separate inputs a position is held until its speed is
+        decided: until a speed stamped at or after the position's stamp has been received
+        (speeds of one topic arrive in stamp order, so no speed sampled at or before the
+        position can still come), and it is then paired with the latest speed sampled at or
+        before it among the speeds received up to that one. Every output is so a function of
+        the two topics' own message sequences (stamps and values), never of how they
+        interleaved. A position whose speed is not decided within ``reorder_timeout_s`` of its
+        receive time is released with the speeds received so far and counted
+        (``reorder_timeouts``: a later speed could have changed it). Positions are released in
+        their arrival order. Odometry (one topic) is answered at once.
+        """
         self._check_clock(recv)
+        outs = self._take_ready() + self._release(recv)
         try:
             if kind == 'speed':
-                return self.on_speed(*cdr.read_twist_stamped(data), recv)
-            if kind == 'position':
-                return self.on_position(*cdr.read_point_stamped(data), recv)
-            return self.on_odometry(*cdr.read_odometry(data), recv)
+                self.on_speed(*cdr.read_twist_stamped(data), recv)
+                outs += self._release(recv)
+            elif kind == 'position':
+                self._hold(*cdr.read_point_stamped(data), recv)
+                outs += self._release(recv)
+            else:
+                out = self.on_odometry(*cdr.read_odometry(data), recv)
+                outs += [out] if out is not None else []
         except cdr.CdrError:
             mon = self.speed_in if kind == 'speed' else self.position_in
             mon.count('messages')
             mon.count('invalid')
-            return None
+        return outs
+
+    def flush(self, now=None):
+        """Release the held positions whose ``reorder_timeout_s`` has run out at ``now`` (ns,
+        node clock), or every held position with ``now=None`` (end of input, shutdown); returns
+        the released outputs (list, in arrival order). The node calls it from a timer, the
+        replay before each /diagnostics and at the end of the bag."""
+        return self._take_ready() + self._release(now, everything=now is None)
+
+    def _take_ready(self):
+        ready, self.ready = self.ready, []
+        return ready
+
+    def _hold(self, stamp, frame, chainage, recv):
+        """Queue a position (checked now, predicted when its speed is decided)."""
+        verdict = self._position_verdict(stamp, frame, chainage, recv)
+        if verdict is None:
+            return
+        # a bad stamp says nothing to wait for, and no wait at all with a zero timeout: the
+        # speeds received so far
+        now = verdict == BAD or self.config.reorder_timeout_s <= 0.0
+        self.held.append([stamp, chainage, verdict, recv, self.speed_count if now else None])
+
+    def _decided_by(self, stamp):
+        """Arrival number of the first speed message whose stamp reached ``stamp`` (ns), or
+        None while no speed stamped at or after it has been received."""
+        seq = None
+        for reached, number in reversed(self.crossings):
+            if reached < stamp:
+                break
+            seq = number
+        return seq
+
+    def _release(self, now, everything=False):
+        """Outputs of the held positions that are decided, or timed out at ``now`` (ns)."""
+        outs, timeout = [], self.config.reorder_timeout_s * NS
+        while self.held:
+            stamp, chainage, verdict, recv, upto = self.held[0]
+            if upto is None:
+                upto = self._decided_by(stamp)
+            if upto is None:
+                if not (everything or (now is not None and now - recv >= timeout)):
+                    break
+                self._count('reorder_timeouts')
+                upto = self.speed_count
+            self.held.popleft()
+            if now is not None:
+                self.reorder_waits.append(max(0, now - recv))
+            out = self._position_output(stamp, chainage, verdict, upto)
+            if out is not None:
+                outs.append(out)
+        return outs
 
     def _check_clock(self, recv):
         """Reset the inputs when the receive clock went back by more than the stale timeout
@@ -157,11 +238,15 @@ class PredictorEngine:
 
     def clock_jumped(self, delta_s):
         """The node's clock jumped by delta_s (s, negative = back): forget every stamp, speed
-        and position seen before (counters stay), and report it in /diagnostics."""
+        and position seen before (counters stay), and report it in /diagnostics. Held
+        positions are released first, with the speeds received before the jump (the next
+        feed or flush returns them)."""
+        self.ready += self._release(None, everything=True)
         for mon in (self.speed_in, self.position_in):
             mon.reset()
             mon.last_recv = None
         self.speeds.clear()
+        self.crossings.clear()
         self.last_position = None
         self.last_recv = None
         self.solver.reset_motion()
@@ -170,7 +255,19 @@ class PredictorEngine:
 
     def on_speed(self, stamp, frame, value, recv):
         """A speed sample (m/s along increasing chainage). Returns None (no output)."""
+        self.speed_count += 1
+        before = self.speed_in.last_stamp
+        self._speed_sample(stamp, frame, value, recv)
+        reached = self.speed_in.last_stamp       # the stamp sequence (valid or not) so far
+        if reached is not None and reached != before:
+            if before is not None and reached < before:     # re-anchored on an older clock
+                self.crossings.clear()
+            self.crossings.append((reached, self.speed_count))
+        return None
+
+    def _speed_sample(self, stamp, frame, value, recv):
         mon = self.speed_in
+        seq = self.speed_count
         if not self._frame_ok(mon, stamp, frame, recv):
             return None
         verdict = mon.accept(stamp, recv, value)
@@ -182,7 +279,7 @@ class PredictorEngine:
             mon.count('invalid')
             return None
         if verdict == ACCEPT:
-            self.speeds.append((stamp, float(value)))
+            self.speeds.append((stamp, float(value), seq))
         elif verdict == OLD:                     # a reordered sample: put it in its place
             k = len(self.speeds)
             while k and self.speeds[k - 1][0] > stamp:
@@ -191,15 +288,24 @@ class PredictorEngine:
                 self.speeds.popleft()                # full: the oldest one makes room
                 k -= 1
             if k or len(self.speeds) < self.speeds.maxlen:
-                self.speeds.insert(k, (stamp, float(value)))
+                self.speeds.insert(k, (stamp, float(value), seq))
         elif verdict == REANCHOR:               # the source's clock changed: its new samples
             self.speeds.clear()
-            self.speeds.extend((st, float(v)) for st, v in mon.anchored
+            self.speeds.extend((st, float(v), seq) for st, v in mon.anchored
                                if math.isfinite(v) and abs(v) <= self.config.solver.absurd_speed)
         return None                              # BAD: kept out of the stamp history
 
     def on_position(self, stamp, frame, chainage, recv):
-        """A chainage sample (m); returns an :class:`Output` or None (see diagnostics)."""
+        """A chainage sample (m) paired at once with the speeds received so far (no wait:
+        :meth:`feed` holds a position until its speed is decided); returns an
+        :class:`Output` or None (see diagnostics)."""
+        verdict = self._position_verdict(stamp, frame, chainage, recv)
+        if verdict is None:
+            return None
+        return self._position_output(stamp, chainage, verdict)
+
+    def _position_verdict(self, stamp, frame, chainage, recv):
+        """The stamp verdict of a position sample, or None if it is unusable (counted)."""
         mon = self.position_in
         if not self._frame_ok(mon, stamp, frame, recv):
             return None
@@ -207,13 +313,18 @@ class PredictorEngine:
         if not (math.isfinite(chainage) and abs(chainage) <= self.config.max_abs_chainage_m):
             mon.count('invalid')
             return None
-        if not self.speeds:
+        return verdict
+
+    def _position_output(self, stamp, chainage, verdict, upto=None):
+        """The prediction of a checked position, with the speeds of arrival number <= upto
+        (all with None)."""
+        latest = self.speed_at(math.inf, upto)
+        if latest is None:
             self._count('no_speed')
             return None
         if verdict == BAD:              # the stamp says nothing: the latest speed, no checks
-            speed = self.speeds[-1][1]
-            return self._predict(stamp, chainage, speed, False)
-        speed_stamp, speed = self.speed_at(stamp)
+            return self._predict(stamp, chainage, latest[1], False)
+        speed_stamp, speed = self.speed_at(stamp, upto)
         if abs(stamp - speed_stamp) > self.config.stale_timeout_s * NS:
             self._count('stale_speed')
         in_order = verdict != OLD
@@ -225,13 +336,18 @@ class PredictorEngine:
             self.last_position = (stamp, chainage)
         return self._predict(stamp, chainage, speed, in_order)
 
-    def speed_at(self, stamp):
+    def speed_at(self, stamp, upto=None):
         """(stamp, speed m/s) of the latest valid speed sampled at or before ``stamp`` (ns);
-        the oldest one kept if all are newer."""
+        the oldest one kept if all are newer; None if there is none. ``upto``: only the
+        speeds of arrival number <= upto (the speed topic's messages, counted from 1)."""
+        oldest = None
         for sample in reversed(self.speeds):
+            if upto is not None and sample[2] > upto:
+                continue
             if sample[0] <= stamp:
-                return sample
-        return self.speeds[0]
+                return sample[:2]
+            oldest = sample
+        return None if oldest is None else oldest[:2]
 
     def on_odometry(self, stamp, frame, chainage, speed, recv):
         """A combined sample (chainage m, speed m/s); returns an Output or None."""
@@ -437,7 +553,10 @@ class PredictorEngine:
                 level = max(level, WARN)
         for key, text in (('jumps', 'position jump(s)'), ('backwards', 'backward step(s)'),
                           ('stale_speed', 'prediction(s) with a stale speed'),
-                          ('no_speed', 'position(s) before any speed')):
+                          ('no_speed', 'position(s) before any speed'),
+                          ('reorder_timeouts', 'position(s) released after reorder_timeout_s '
+                                               'without a speed stamped at or after them (a '
+                                               'later speed could have changed them)')):
             if self.window[key]:
                 problems.append(f'{self.window[key]} {text}')
                 level = max(level, WARN)
@@ -459,7 +578,11 @@ class PredictorEngine:
         values += [('position_jumps', str(self.totals['jumps'])),
                    ('backward_steps', str(self.totals['backwards'])),
                    ('stale_speed_predictions', str(self.totals['stale_speed'])),
-                   ('clock_resets', str(self.totals['clock_resets']))]
+                   ('clock_resets', str(self.totals['clock_resets'])),
+                   ('reorder_timeouts', str(self.totals['reorder_timeouts'])),
+                   ('positions_held', str(len(self.held))),
+                   ('reorder_wait_p99_ms', f'{np.percentile(self.reorder_waits, 99) / 1e6:.1f}'
+                    if self.reorder_waits else 'n/a')]
         return ('fst_ros predictor: inputs', level, '; '.join(problems) or 'inputs OK', values)
 
     def _prediction_status(self):

@@ -61,6 +61,10 @@ _SPEC = [
     ('quasi_steady_tol', '-', 'flag predictions whose estimated quasi-steady error (fraction '
      'of (M1+M2) g) exceeds this while accelerating or braking; 0 = no check', 0.0, 1.0),
     ('stale_timeout_s', 's', 'an input older than this is reported stale', 0.001, 3600.0),
+    ('reorder_timeout_s', 's', 'separate inputs: the longest a position waits for a speed '
+     'stamped at or after it (so that the output does not depend on which topic arrived '
+     'first); released after it with the speeds received so far and counted; 0 = no wait',
+     0.0, 10.0),
     ('max_position_jump_m', 'm', 'abs(dx - v dt) above this is reported as a position jump',
      0.0, 1e6),
     ('diagnostics_period_s', 's', 'period of /diagnostics', 0.01, 3600.0),

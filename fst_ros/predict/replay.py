@@ -149,6 +149,22 @@ def replay(bag, out, params, *, progress=None, log=print):
         for name, typ in outputs.items():
             writer.add_topic(name, typ, msg_topics.as_offered(msg_topics.OUTPUT_QOS),
                              type_description_hash(typ))
+        def emit(outs, log_time):
+            """Write the outputs released at log_time (ns) as the node publishes them."""
+            for out_pred in outs:
+                force, disp = m.output_payloads(out_pred, frame)
+                writer.write(FORCE_TOPIC, force, log_time)
+                writer.write(DISPLACEMENT_TOPIC, disp, log_time)
+                for (t_f, t_d), (f, d) in zip(wheelset_topics if engine.train else (),
+                                              m.wheelset_payloads(out_pred, frame)):
+                    writer.write(t_f, f, log_time)
+                    writer.write(t_d, d, log_time)
+                slabs = m.invert_payloads(out_pred, frame)
+                if slabs is not None:
+                    writer.write(SLAB_FORCES_TOPIC, slabs[0], log_time)
+                    writer.write(TOTAL_FORCE_TOPIC, slabs[1], log_time)
+                _collect(result, out_pred)
+
         next_diag = None
         done = 0
         first = last = None
@@ -160,27 +176,18 @@ def replay(bag, out, params, *, progress=None, log=print):
                 first = recv
             last = recv
             while recv >= next_diag:      # the node's diagnostics timer, in bag time
+                emit(engine.flush(next_diag), next_diag)    # and its reorder timer
                 _diagnostics(writer, engine, next_diag, table)
                 next_diag += period
             writer.write(msg.topic, msg.data, recv, msg.publish_time_ns)
-            out_pred = engine.feed(wanted[msg.topic][0], msg.data, recv)
-            if out_pred is not None:
-                force, disp = m.output_payloads(out_pred, frame)
-                writer.write(FORCE_TOPIC, force, recv)
-                writer.write(DISPLACEMENT_TOPIC, disp, recv)
-                for (t_f, t_d), (f, d) in zip(wheelset_topics if engine.train else (),
-                                              m.wheelset_payloads(out_pred, frame)):
-                    writer.write(t_f, f, recv)
-                    writer.write(t_d, d, recv)
-                slabs = m.invert_payloads(out_pred, frame)
-                if slabs is not None:
-                    writer.write(SLAB_FORCES_TOPIC, slabs[0], recv)
-                    writer.write(TOTAL_FORCE_TOPIC, slabs[1], recv)
-                _collect(result, out_pred)
+            emit(engine.feed(wanted[msg.topic][0], msg.data, recv), recv)
             result.inputs[msg.topic] = result.inputs.get(msg.topic, 0) + 1
             done += 1
             if progress and (done % 500 == 0 or done == total):
                 progress(done, total)
+        if last is not None:          # the end of the bag: what the node's timer releases
+            end = last + int(config.reorder_timeout_s * 1e9)
+            emit(engine.flush(end) + engine.flush(None), end)
         if next_diag is not None:
             _diagnostics(writer, engine, next_diag, table)
         result.bag_seconds = (last - first) / 1e9 if first is not None else 0.0

@@ -111,6 +111,9 @@ class PredictorNode(Node):
             self.create_subscription(PointStamped, TOPICS['position'].name, self._on_position,
                                      qos, raw=True)
         self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics)
+        if self.p['input_mode'] == 'separate' and self.p['reorder_timeout_s'] > 0.0:
+            # held positions whose speed did not come within reorder_timeout_s (node clock)
+            self.create_timer(max(self.p['reorder_timeout_s'] / 4, 0.005), self._flush)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.bag is not None:                # wall time: a paused /clock flushes too
             self.create_timer(BAG_CHECK_PERIOD_S, self.bag.flush_due, clock=steady)
@@ -276,8 +279,13 @@ class PredictorNode(Node):
         recv = self._now()
         self._record(kind, raw, recv, info.get('source_timestamp'))
         t0 = time.perf_counter()
-        out = self.engine.feed(kind, raw, recv)
-        if out is not None:
+        for out in self.engine.feed(kind, raw, recv):
+            self._publish(out, t0)
+
+    def _flush(self, final=False):
+        """Publish the held positions released by reorder_timeout_s (all if ``final``)."""
+        t0 = time.perf_counter()
+        for out in self.engine.flush(None if final else self._now()):
             self._publish(out, t0)
 
     def _publish(self, out, t0):
@@ -319,7 +327,12 @@ class PredictorNode(Node):
                                    f'({self.bag.message_count} messages)')
 
     def destroy_node(self):
-        """Close the bag, then destroy the node."""
+        """Publish the positions still held, close the bag, then destroy the node."""
+        if getattr(self, 'engine', None) is not None:
+            try:
+                self._flush(final=True)
+            except Exception:       # noqa: BLE001 - the context may already be shut down
+                pass
         self.close()
         return super().destroy_node()
 

@@ -61,13 +61,15 @@ T0 = 1_700_000_000 * S
 
 def _run(engine, n, *, t0=T0, recv0=None, v=10.0, latency=1_000_000, every=1):
     """Feed n paired samples (speed then position, 50 Hz from stamp t0, received from recv0)
-    through feed(), the chainage continuous at speed v from T0; returns the outputs."""
+    through feed(), the chainage continuous at speed v from T0; returns the outputs (each
+    position's speed came first: every position is answered at once, one output each)."""
     recv0 = t0 if recv0 is None else recv0
     outs = []
     for k in range(0, n, every):
         stamp, recv = t0 + k * DT, recv0 + k * DT + latency
-        engine.feed('speed', _twist(stamp, v), recv)
-        outs.append(engine.feed('position', _point(stamp, v * (stamp - T0) / S), recv))
+        assert engine.feed('speed', _twist(stamp, v), recv) == []
+        out, = engine.feed('position', _point(stamp, v * (stamp - T0) / S), recv)
+        outs.append(out)
     return outs
 
 
@@ -107,11 +109,12 @@ def test_one_far_future_speed_stamp_does_not_freeze_the_speed(engine):
 def test_one_far_future_position_stamp_keeps_the_motion_checks(engine):
     _run(engine, 20)
     t = T0 + 20 * DT
-    out = engine.feed('position', _point(t + 3600 * S, 2.0), t)
-    assert out is not None and out.stamp == t + 3600 * S          # answered, not lost
+    out, = engine.feed('position', _point(t + 3600 * S, 2.0), t)   # answered at once
+    assert out.stamp == t + 3600 * S                              # answered, not lost
     _run(engine, 5, t0=t + DT)
     assert engine.totals['jumps'] == 0                # the bad stamp is no jump either
     engine.feed('position', _point(t + 6 * DT, 500.0), t + 6 * DT)   # a real jump
+    engine.flush()                                                # (its speed never comes)
     assert engine.totals['jumps'] == 1
     assert engine.solver.state.last_time is not None              # acceleration still tracked
 
@@ -197,9 +200,10 @@ def test_bad_stamp_field_and_absurd_chainage_are_invalid_not_fatal(engine):
     msg = PointStamped()
     msg.header.stamp.sec, msg.header.stamp.nanosec = 2 ** 31 - 1, 2 ** 32 - 1
     msg.header.frame_id = 'track'
-    assert engine.feed('position', serialize_message(msg), T0 + 5 * DT) is None
+    assert engine.feed('position', serialize_message(msg), T0 + 5 * DT) == []
     t = T0 + 6 * DT
-    assert engine.feed('position', _point(t, 1e300), t) is None
+    assert engine.feed('position', _point(t, 1e300), t) == []
+    assert engine.flush() == [] and not engine.held             # nothing held either
     assert engine.position_in.totals['invalid'] == 2 and engine.totals['jumps'] == 0
 
 
