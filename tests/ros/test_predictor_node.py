@@ -373,3 +373,32 @@ def test_sigterm_closes_the_bag_cleanly(ros_domain_id, small_table_file, tmp_pat
     # an input is added at its first message: none came, so only the outputs are recorded
     assert sorted(counts) == ['/contact_force', '/diagnostics', '/invert/slab_forces',
                               '/invert/total_force', '/rail_displacement']
+
+
+def test_a_speed_published_after_its_position_gives_the_replays_bits(ros, small_table_file):
+    """Issue 24 (defect 8): each position is published *before* the speed stamped with it;
+    the node waits for that speed and publishes what the replay of the same messages (speed
+    first, in log order) gives, bit for bit."""
+    from fst_ros.ros.predictor import PredictorNode
+    ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
+        Parameter('table_file', value=str(small_table_file)),
+        Parameter('input_reliability', value='reliable')]))
+    forces = ros.collect(WrenchStamped, 'contact_force')
+    ps = ros.client.create_publisher(TwistStamped, 'speed', 10)
+    pp = ros.client.create_publisher(PointStamped, 'position', 10)
+    assert ros.wait_for(lambda: ps.get_subscription_count() and pp.get_subscription_count()
+                        and ros.client.count_publishers('contact_force'))
+    time.sleep(0.3)
+    samples = _run(n=20)
+    t_sent = []
+    for stamp, v, x in samples:
+        pp.publish(_position(stamp, x))
+        time.sleep(0.02)             # the position surely arrives first
+        ps.publish(_speed(stamp, v))
+        t_sent.append(time.monotonic())
+        time.sleep(0.005)
+    assert ros.wait_for(lambda: len(forces) == len(samples))
+    ref = _reference(small_table_file, samples)
+    assert [f.wrench.force.z for f in forces] == [-r.force for r in ref]      # bit for bit
+    assert [f.header.stamp.sec * 10 ** 9 + f.header.stamp.nanosec for f in forces] == \
+        [s for s, _, _ in samples]
