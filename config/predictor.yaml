@@ -1,7 +1,9 @@
 # Defaults of the fst_ros predictor node (ROS 2 parameters file: --params-file works with it).
 # Physical parameters come from track_file / vehicle_file (config/track_reference.yaml and
 # config/vehicle_reference.yaml by default) and are exposed as track.* and vehicle.* too.
-fst_predictor:
+# Keyed /**/fst_predictor: it applies to the node in any namespace (-r __ns:=/train1); a key
+# without "/" (fst_predictor:) would apply in the root namespace only.
+/**/fst_predictor:
   ros__parameters:
     track_file: ""               # track YAML; empty = config/track_reference.yaml
     vehicle_file: ""             # vehicle YAML; empty = config/vehicle_reference.yaml

@@ -31,6 +31,9 @@ def main(args=None):
     parser.add_argument('--layout', help='floating-slab layout YAML (layout_file)')
     parser.add_argument('--table', help='harmonic table file (table_file)')
     parser.add_argument('--params-file', help='ROS 2 parameters file for fst_predictor')
+    parser.add_argument('--namespace', default='/',
+                        help='the node namespace the parameters file is matched for, as '
+                        '-r __ns:=NAMESPACE of the node (default /)')
     parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
                         help='override a node parameter (as --ros-args -p)')
     parser.add_argument('--no-progress', action='store_true')
@@ -48,7 +51,7 @@ def main(args=None):
             overrides['layout_file'] = opts.layout
         if opts.table:
             overrides['table_file'] = opts.table
-        params = resolve_parameters(overrides, opts.params_file)
+        params = resolve_parameters(overrides, opts.params_file, opts.namespace)
     except (ParameterError, ValueError, OSError) as exc:
         print(f'fst-replay: {exc}', file=sys.stderr)
         return 2

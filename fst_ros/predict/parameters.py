@@ -7,6 +7,7 @@ parameter descriptors and for the msg_docs consistency test. No rclpy import.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -155,25 +156,86 @@ def apply_overrides(track, vehicle, values):
 # params files merged by rcl); the replay and the defaults read parameters files here
 
 
-def read_params_file(path):
-    """The fst_predictor parameters of a ROS 2 parameters file (``/**`` first, then the node's
-    own section, as rcl merges them); ParameterError if unreadable.
+def node_fqn(namespace='/', name=NODE_NAME):
+    """The fully qualified node name (``/train1/fst_predictor``) of the node started with
+    ``-r __ns:=namespace``; ParameterError for a namespace rcl would refuse."""
+    ns = str(namespace)
+    if not ns.startswith('/'):
+        raise ParameterError(f'namespace {ns!r} must be absolute (start with "/")')
+    parts = [p for p in ns.split('/')[1:]]
+    if ns != '/' and not all(_SEGMENT.fullmatch(p) and not p[0].isdigit() for p in parts):
+        raise ParameterError(f'namespace {ns!r}: each part must be letters, digits or "_" '
+                             f'(not starting with a digit), "/"-separated, no trailing "/"')
+    return f'{ns.rstrip("/")}/{name}'
 
-    Not ``rclpy.parameter.parameter_dict_from_yaml_file``: with a target node it raises for a
-    file that has only a ``/**`` section, and it returns Parameter messages to convert back.
-    """
+
+_SEGMENT = re.compile(r'\w+')
+
+
+def params_file_sections(path):
+    """The node sections of a ROS 2 parameters file as rcl reads them: a list of (node name
+    key, ros__parameters mapping) in file order. Nested keys are joined with "/"
+    (``/train1: {fst_predictor: {ros__parameters: ...}}`` is ``/train1/fst_predictor``) and a
+    key without a leading "/" gets one (``fst_predictor`` is ``/fst_predictor``: the node in
+    the root namespace only). ParameterError for what rcl refuses to parse."""
     doc = read_yaml(path, 'parameters file')
     if not isinstance(doc, dict):
-        raise ParameterError(f'{path}: expected "{NODE_NAME}: ros__parameters: ..." mappings')
+        raise ParameterError(f'{path}: expected "/**/{NODE_NAME}: ros__parameters: ..." '
+                             f'mappings')
+    sections = []
+
+    def walk(mapping, prefix):
+        for key, value in mapping.items():
+            name = f'{prefix}/{key}' if prefix else str(key)
+            if not isinstance(value, dict):
+                raise ParameterError(f'{path}: {name}: expected a "ros__parameters:" mapping')
+            if '//' in name or name.endswith('/'):
+                raise ParameterError(f'{path}: {name}: repeated or trailing "/" in the node '
+                                     f'name')
+            for part in name.lstrip('/').split('/'):
+                if part not in ('*', '**') and not _SEGMENT.fullmatch(part):
+                    raise ParameterError(f'{path}: {name}: a node name or namespace part '
+                                         f'must be letters, digits, "_", or exactly * or **')
+            if 'ros__parameters' in value:
+                params = value['ros__parameters']
+                if not isinstance(params, dict):
+                    raise ParameterError(f'{path}: {name}: expected a "ros__parameters:" '
+                                         f'mapping')
+                sections.append((name if name.startswith('/') else f'/{name}', params))
+                rest = {k: v for k, v in value.items() if k != 'ros__parameters'}
+                walk(rest, name)
+            else:
+                walk(value, name)
+    walk(doc, '')
+    return sections
+
+
+def key_matches(key, fqn):
+    """True if the node name key of a parameters file (absolute, see
+    :func:`params_file_sections`) applies to the node ``fqn``, as rcl matches it: a ``*``
+    part stands for exactly one name part, a ``**`` part for any number (zero included), so
+    ``/**`` applies to every node and ``/**/fst_predictor`` to fst_predictor in any
+    namespace."""
+    pattern = ''
+    for part in key.split('/')[1:]:
+        pattern += {'**': r'(/\w+)*', '*': r'(/\w+)'}.get(part, '/' + re.escape(part))
+    return re.fullmatch(pattern, fqn) is not None
+
+
+def read_params_file(path, namespace='/'):
+    """The parameters of fst_predictor in ``namespace`` from a ROS 2 parameters file, merged
+    as rcl merges them: every section whose node name key matches (:func:`key_matches`),
+    in file order, a later section overriding an earlier one; ParameterError if unreadable.
+
+    Not ``rclpy.parameter.parameter_dict_from_yaml_file``: it knows ``/**`` only (not
+    ``/**/name``, ``*`` or nested namespaces), raises for a file that has only a ``/**``
+    section, and returns Parameter messages to convert back.
+    """
+    fqn = node_fqn(namespace)
     values = {}
-    for key in ('/**', NODE_NAME, f'/{NODE_NAME}'):
-        section = doc.get(key)
-        if section is None:
-            continue
-        params = section.get('ros__parameters') if isinstance(section, dict) else None
-        if not isinstance(params, dict):
-            raise ParameterError(f'{path}: {key}: expected a "ros__parameters:" mapping')
-        values.update(_flatten(params))
+    for key, params in params_file_sections(path):
+        if key_matches(key, fqn):
+            values.update(_flatten(params))
     return values
 
 
@@ -188,11 +250,12 @@ def _flatten(params, prefix=''):
     return out
 
 
-def resolve_parameters(overrides=None, params_file=None):
-    """Validated node parameter values (dict): config/predictor.yaml, then a params file, then
-    overrides, through the node's own validator
+def resolve_parameters(overrides=None, params_file=None, namespace='/'):
+    """Validated node parameter values (dict): config/predictor.yaml, then a params file (the
+    sections that apply to fst_predictor in ``namespace``, as for the node started with
+    ``-r __ns:=namespace``), then overrides, through the node's own validator
     (:func:`validate_parameters`); ParameterError on bad input."""
-    requested = read_params_file(params_file) if params_file else {}
+    requested = read_params_file(params_file, namespace) if params_file else {}
     requested.update(overrides or {})
     if requested.get('record_bag'):
         raise ParameterError('record_bag is a parameter of the live node; fst-replay writes '
@@ -425,6 +488,6 @@ def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
 
 __all__ = ['NODE_NAME', 'NodeParam', 'RCLPY_PARAMETERS', 'TrackParams', 'TrainParams',
            'VehicleParams', 'apply_overrides', 'check_output_directory', 'is_train',
-           'load_table', 'node_defaults',
-           'node_parameters', 'physical', 'physical_parameters', 'read_params_file',
+           'key_matches', 'load_table', 'node_defaults', 'node_fqn',
+           'node_parameters', 'params_file_sections', 'physical', 'physical_parameters', 'read_params_file',
            'resolve_parameters', 'validate_parameters']

@@ -18,6 +18,7 @@ from fst_ros.predict.parameters import validate_parameters
 pytestmark = pytest.mark.ros
 
 BAG = 'bags/faulty_run'
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _node(*overrides, domain_id):
@@ -169,3 +170,19 @@ def test_use_sim_time_cannot_be_switched_at_runtime(ros, small_table_file):
     assert not result.successful and 'fixed at start-up' in result.reason
     assert node.get_parameter('use_sim_time').value is False
     assert not node.get_clock().ros_time_is_active
+
+
+def test_replay_namespace_option_selects_the_namespaced_section(tmp_path, capsys):
+    """fst-replay --namespace /train1 reads /train1/fst_predictor (issue 24, defect 3)."""
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**/fst_predictor:\n  ros__parameters:\n    stale_timeout_s: 2\n'
+                    '/train1/fst_predictor:\n  ros__parameters:\n    stale_timeout_s: 3\n')
+    assert parameters.resolve_parameters(params_file=path)['stale_timeout_s'] == 2.0
+    assert parameters.resolve_parameters(params_file=path,
+                                         namespace='/train1')['stale_timeout_s'] == 3.0
+    assert parameters.read_params_file(REPO / 'config' / 'predictor.yaml', '/train1') == \
+        parameters.node_defaults()         # the shipped defaults apply in any namespace
+    assert replay.main([BAG, '--out', str(tmp_path / 'o'), '--params-file', str(path),
+                        '--namespace', 'train1', '--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'namespace' in err[0]
