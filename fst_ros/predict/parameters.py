@@ -489,5 +489,5 @@ def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
 __all__ = ['NODE_NAME', 'NodeParam', 'RCLPY_PARAMETERS', 'TrackParams', 'TrainParams',
            'VehicleParams', 'apply_overrides', 'check_output_directory', 'is_train',
            'key_matches', 'load_table', 'node_defaults', 'node_fqn',
-           'node_parameters', 'params_file_sections', 'physical', 'physical_parameters', 'read_params_file',
-           'resolve_parameters', 'validate_parameters']
+           'node_parameters', 'params_file_sections', 'physical', 'physical_parameters',
+           'read_params_file', 'resolve_parameters', 'validate_parameters']
