@@ -165,6 +165,8 @@ def replay(bag, out, params, *, progress=None, log=print):
                 if slabs is not None:
                     writer.write(SLAB_FORCES_TOPIC, slabs[0], log_time)
                     writer.write(TOTAL_FORCE_TOPIC, slabs[1], log_time)
+                    writer.write(RELATIVE_SLABS_TOPIC, m.invert_relative_payload(out_pred, frame),
+                                 log_time)
                 _collect(result, out_pred)
 
         next_diag = None
@@ -182,26 +184,7 @@ def replay(bag, out, params, *, progress=None, log=print):
                 _diagnostics(writer, engine, next_diag, table)
                 next_diag += period
             writer.write(msg.topic, msg.data, recv, msg.publish_time_ns)
-<<<<<<< HEAD
-            out_pred = engine.feed(wanted[msg.topic][0], msg.data, recv)
-            if out_pred is not None:
-                force, disp = m.output_payloads(out_pred, frame)
-                writer.write(FORCE_TOPIC, force, recv)
-                writer.write(DISPLACEMENT_TOPIC, disp, recv)
-                for (t_f, t_d), (f, d) in zip(wheelset_topics if engine.train else (),
-                                              m.wheelset_payloads(out_pred, frame)):
-                    writer.write(t_f, f, recv)
-                    writer.write(t_d, d, recv)
-                slabs = m.invert_payloads(out_pred, frame)
-                if slabs is not None:
-                    writer.write(SLAB_FORCES_TOPIC, slabs[0], recv)
-                    writer.write(TOTAL_FORCE_TOPIC, slabs[1], recv)
-                    writer.write(RELATIVE_SLABS_TOPIC, m.invert_relative_payload(out_pred, frame),
-                                 recv)
-                _collect(result, out_pred)
-=======
             emit(engine.feed(wanted[msg.topic][0], msg.data, recv), recv)
->>>>>>> wt-order
             result.inputs[msg.topic] = result.inputs.get(msg.topic, 0) + 1
             done += 1
             if progress and (done % 500 == 0 or done == total):
