@@ -25,6 +25,8 @@ fst_predictor:
     max_position_jump_m: 5.0     # [m] |dx - v dt| above this is reported as a position jump
     diagnostics_period_s: 1.0    # [s] period of /diagnostics
     record_bag: ""               # directory of the MCAP bag to record; empty = no recording
+    hardware_id: ""              # hardware_id of the /diagnostics statuses; empty = node's FQN
+    autostart: true              # configure + activate at start; false = wait for lifecycle
     roughness:                   # rail roughness (layout sections with a roughness_file)
       enabled: true              # add the roughness part where a section names a profile
       table_file: ""             # roughness table .npz; empty = cache (built when missing)

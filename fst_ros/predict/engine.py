@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -44,6 +44,9 @@ from fst_ros.vehicle.train_table import TrainTable
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 NS = 1_000_000_000
+#: status name prefix of the node under its default name and namespace (diagnostic_updater's
+#: ``use_fqn`` form: ``<fully qualified node name>: <task>``); the replay uses it too
+DEFAULT_STATUS_PREFIX = '/fst_predictor'
 
 
 @dataclass
@@ -78,8 +81,12 @@ def engine_config(params):
 class PredictorEngine:
     """Turns speed and position samples into predictions; keeps the diagnostics."""
 
-    def __init__(self, table, config=None, table_path='', roughness=None, invert=None):
+    def __init__(self, table, config=None, table_path='', roughness=None, invert=None,
+                 status_prefix=DEFAULT_STATUS_PREFIX):
         self.table = table
+        #: statuses are named ``<status_prefix>: <task>`` (the node passes its fully
+        #: qualified name, as diagnostic_updater with use_fqn does)
+        self.status_prefix = status_prefix
         self.table_path = str(table_path)
         self.config = config or EngineConfig()
         self.train = isinstance(table, TrainTable)
@@ -115,6 +122,32 @@ class PredictorEngine:
         #: rail roughness (fst_ros.predict.roughness.Roughness), None = not configured
         self.roughness = roughness
         self.invert = invert        #: the invert (fst_ros.predict.invert.Invert) or None
+
+    def set_thresholds(self, *, stale_timeout_s=None, max_position_jump_m=None,
+                       quasi_steady_tol=None):
+        """Change the monitoring thresholds at run time; the next message uses them.
+
+        Parameters
+        ----------
+        stale_timeout_s : float, optional
+            Input age (s) above which an input is stale; also the out-of-order tolerance of the
+            stamp checks and the clock-jump threshold.
+        max_position_jump_m : float, optional
+            abs(dx - v dt) (m) above which a position step counts as a jump.
+        quasi_steady_tol : float, optional
+            Estimated quasi-steady error (fraction of the static load) above which a
+            prediction is flagged; 0 = no check.
+        """
+        if stale_timeout_s is not None:
+            self.config.stale_timeout_s = float(stale_timeout_s)
+            for mon in (self.speed_in, self.position_in):
+                mon.tolerance = int(float(stale_timeout_s) * NS)
+        if max_position_jump_m is not None:
+            self.config.max_position_jump_m = float(max_position_jump_m)
+        if quasi_steady_tol is not None:
+            tol = float(quasi_steady_tol) or math.inf
+            self.config.solver = replace(self.config.solver, quasi_steady_tol=tol)
+            self.solver.config = replace(self.solver.config, quasi_steady_tol=tol)
 
     # -- inputs ---------------------------------------------------------------------------
     def _frame_ok(self, monitor, stamp, frame, recv):
@@ -385,7 +418,11 @@ class PredictorEngine:
         self.latencies.append(seconds)
 
     def diagnostics(self, now):
-        """Statuses (name, level, message, [(key, value), ...]) for /diagnostics at now (ns)."""
+        """Statuses (name, level, message, [(key, value), ...]) for /diagnostics at now (ns).
+
+        Names are ``<status_prefix>: <task>``, tasks ``inputs``, ``prediction``,
+        ``wheelset <j>`` (trains), ``table``, ``performance``, ``roughness``, ``invert``.
+        """
         statuses = [self._input_status(now), self._prediction_status()]
         if self.train:
             statuses += [self._wheelset_status(j) for j in range(self.model.n_wheelsets)]
@@ -396,6 +433,7 @@ class PredictorEngine:
             statuses.append(self.roughness.status(self.weight, self.last_output))
         if self.invert is not None:
             statuses.append(self.invert.status())
+        statuses = [(f'{self.status_prefix}: {task}', *rest) for task, *rest in statuses]
         self.speed_in.new_window(now)
         self.position_in.new_window(now)
         self.window = dict.fromkeys(self.totals, 0)
@@ -412,8 +450,10 @@ class PredictorEngine:
                 problems.append(f'no {mon.name} received yet')
                 level = max(level, WARN)
             elif mon.age(now) > self.config.stale_timeout_s:
+                # ERROR, not STALE: for diagnostic tools STALE means "the publisher of
+                # this status is gone", while this node is alive and reports it
                 problems.append(f'{mon.name} stale ({mon.age(now):.2f} s)')
-                level = max(level, STALE)
+                level = max(level, ERROR)
             for key, text in (
                     ('wrong_frame', f'{mon.name} message(s) in frame {mon.last_wrong_frame!r} '
                                     f'(expected {self.config.track_frame!r}) rejected'),
@@ -460,7 +500,7 @@ class PredictorEngine:
                    ('backward_steps', str(self.totals['backwards'])),
                    ('stale_speed_predictions', str(self.totals['stale_speed'])),
                    ('clock_resets', str(self.totals['clock_resets']))]
-        return ('fst_ros predictor: inputs', level, '; '.join(problems) or 'inputs OK', values)
+        return ('inputs', level, '; '.join(problems) or 'inputs OK', values)
 
     def _prediction_status(self):
         out, w = self.last_output, self.window
@@ -510,7 +550,7 @@ class PredictorEngine:
             values += [('mixed_joints', str(self.totals['mixed_joints'])),
                        ('wheelsets', str(self.model.n_wheelsets)),
                        ('reference_section', ref or 'none')]
-        return ('fst_ros predictor: prediction', level, '; '.join(notes) or 'prediction OK',
+        return ('prediction', level, '; '.join(notes) or 'prediction OK',
                 values)
 
     def _wheelset_status(self, j):
@@ -536,7 +576,7 @@ class PredictorEngine:
                        ('section', ws.sections[j] or 'none (not floating slab)')]
         values += [(k, str(int(self.ws_totals[k][j]))) for k in ('loss_of_contact',
                                                                  'off_slab')]
-        return (f'fst_ros predictor: wheelset {j + 1}', level,
+        return (f'wheelset {j + 1}', level,
                 '; '.join(notes) or 'wheelset OK', values)
 
     def _table_status(self):
@@ -555,7 +595,7 @@ class PredictorEngine:
         if self.train:
             values += [('kind', 'train'), ('wheelsets', str(t.n_wheelsets)),
                        ('offsets_m', ' '.join(f'{d:g}' for d in t.model.offsets))]
-        return ('fst_ros predictor: table', OK, t.describe(), values)
+        return ('table', OK, t.describe(), values)
 
     def _performance_status(self):
         st = self.solver.state
@@ -566,4 +606,4 @@ class PredictorEngine:
             med = p99 = 'n/a'
         values = [('latency_median_us', med), ('latency_p99_us', p99),
                   ('solves', str(st.n_solves)), ('factorisations', str(st.n_factorisations))]
-        return ('fst_ros predictor: performance', OK, 'solve latency', values)
+        return ('performance', OK, 'solve latency', values)

@@ -32,7 +32,7 @@ from fst_ros.paramset import ParameterError
 from fst_ros.vehicle.grid import TableError
 
 OK, WARN = 0, 1
-STATUS_NAME = 'fst_ros predictor: invert'
+STATUS_NAME = 'invert'   #: the task; the engine prefixes the node's name
 PARTS = 'static + parametric (slab joints); roughness not included'
 
 

@@ -17,6 +17,12 @@ from fst_ros.vehicle.params import TrainParams, VehicleParams, load_track_vehicl
 NODE_NAME = 'fst_predictor'
 
 
+#: node parameters that can be changed at run time (``ros2 param set``), range-checked; every
+#: other parameter is read-only once the node is configured
+RUNTIME_PARAMETERS = ('quasi_steady_tol', 'stale_timeout_s', 'max_position_jump_m',
+                      'diagnostics_period_s')
+
+
 @dataclass(frozen=True)
 class NodeParam:
     """A node parameter: name, default (typed), unit, description, numeric range or choices."""
@@ -28,6 +34,11 @@ class NodeParam:
     lower: float | None = None
     upper: float | None = None
     choices: tuple = ()
+
+    @property
+    def read_only(self):
+        """False for the :data:`RUNTIME_PARAMETERS`, True for every other one."""
+        return self.name not in RUNTIME_PARAMETERS
 
 
 _SPEC = [
@@ -65,6 +76,10 @@ _SPEC = [
      0.0, 1e6),
     ('diagnostics_period_s', 's', 'period of /diagnostics', 0.01, 3600.0),
     ('record_bag', '', 'directory of the MCAP bag recording inputs and outputs; empty = off'),
+    ('hardware_id', '', 'hardware_id of every /diagnostics status (e.g. the train or vehicle '
+     'number); empty = the node\'s fully qualified name'),
+    ('autostart', '', 'configure and activate the lifecycle node at start; false = stay '
+     'unconfigured until "ros2 lifecycle set <node> configure" (and activate)'),
     ('roughness.enabled', '', 'add the rail-roughness part where a layout section names a '
      'roughness_file; false = static + parametric (smooth rail) only'),
     ('roughness.table_file', '', 'roughness table (.npz); empty = the cache, built there when '
@@ -106,6 +121,37 @@ def node_parameters():
     if extra:
         raise ParameterError(f'config/predictor.yaml: unknown parameter(s) {sorted(extra)}')
     return rows
+
+
+#: upper bounds of the track.* / vehicle.* / train.* parameters (their ROS descriptors'
+#: floating_point_range, checked by the validator too): generous, physically sensible limits
+#: (about 100 times the reference values); the lower bounds are the parameter classes' own
+PHYSICAL_UPPER = {
+    'track.EI1': 1e10, 'track.m1': 1e4, 'track.k1': 1e11, 'track.c1': 1e9, 'track.EI2': 1e12,
+    'track.m2': 1e6, 'track.k2': 1e11, 'track.c2': 1e9, 'track.L': 100.0,
+    'vehicle.M1': 1e6, 'vehicle.M2': 1e6, 'vehicle.ku': 1e10, 'vehicle.zeta': 10.0,
+    'vehicle.kH': 1e12, 'vehicle.g': 100.0,
+    'train.body_mass': 1e7, 'train.body_pitch_inertia': 1e10, 'train.bogie_mass': 1e6,
+    'train.bogie_pitch_inertia': 1e8, 'train.wheelset_mass': 1e6,
+    'train.primary_stiffness': 1e10, 'train.primary_damping': 1e8,
+    'train.secondary_stiffness': 1e10, 'train.secondary_damping': 1e8,
+    'train.bogie_half_distance': 100.0, 'train.axle_half_distance': 100.0, 'train.kH': 1e12,
+    'train.g': 100.0, 'train.n_cars': 64, 'train.car_length': 1000.0,
+}
+
+
+def physical_bounds(name):
+    """(lower, upper) of physical parameter ``name`` (``track.EI1``, ...); None: not numeric
+    (``track.slab_joints``). An integer parameter (``train.n_cars``) has integer bounds."""
+    prefix, field = name.split('.', 1)
+    kind = {'track': TrackParams, 'vehicle': VehicleParams, 'train': TrainParams}[prefix]
+    for fname, _unit, _doc, lower, _upper, _optional in kind.describe():
+        if fname == field and name in PHYSICAL_UPPER:
+            upper = PHYSICAL_UPPER[name]
+            if isinstance(upper, int):
+                return int(lower), upper
+            return float(lower or 0.0), float(upper)
+    return None
 
 
 def physical_parameters(track, vehicle):
@@ -201,7 +247,36 @@ def resolve_parameters(overrides=None, params_file=None):
 
 #: parameters that rclpy itself declares on every node (left to rclpy, never "unknown")
 RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
-RCLPY_PREFIXES = ('qos_overrides.',)
+#: the QoS policies of the input subscriptions that ``qos_overrides.<topic>.subscription.*``
+#: may set (rclpy's QoSOverridingOptions.with_default_policies) and the values allowed
+QOS_OVERRIDE_POLICIES = {'reliability': ('best_effort', 'reliable', 'system_default',
+                                         'best_available'),
+                         'history': ('keep_last', 'keep_all', 'system_default'),
+                         'depth': None}
+#: the input topics (resolved, default namespace and no remapping) of each input_mode
+INPUT_TOPICS = {'separate': ('/speed', '/position'), 'odometry': ('/odom',)}
+
+
+def qos_override_names(input_topics):
+    """The ``qos_overrides.*`` parameter names the node accepts for these resolved input
+    topic names (every other ``qos_overrides.*`` name is refused as unknown)."""
+    return [f'qos_overrides.{t}.subscription.{p}' for t in input_topics
+            for p in QOS_OVERRIDE_POLICIES]
+
+
+def _check_qos_overrides(requested, input_topics):
+    """ParameterError for a qos_overrides.* value the input subscriptions cannot take."""
+    for name in qos_override_names(input_topics):
+        if name not in requested:
+            continue
+        value, allowed = requested[name], QOS_OVERRIDE_POLICIES[name.rsplit('.', 1)[1]]
+        if allowed is None:
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 10000:
+                raise ParameterError(f'parameter {name} must be an integer in [1, 10000], got '
+                                     f'{value!r}')
+        elif value not in allowed:
+            raise ParameterError(f'parameter {name} must be one of {", ".join(allowed)}, got '
+                                 f'{value!r}')
 
 
 def _typed(row, value):
@@ -237,11 +312,17 @@ def _typed(row, value):
     return value
 
 
+def typed_value(row, value):
+    """``value`` of node parameter ``row`` (a :class:`NodeParam`) checked and converted to its
+    type (an integer literal for a double too); ParameterError (one line) if invalid."""
+    return _typed(row, value)
+
+
 def _unknown(names, known):
     """ParameterError for the first unknown name, with the closest known one as a hint."""
     import difflib
     for name in sorted(names):
-        if name in known or name in RCLPY_PARAMETERS or name.startswith(RCLPY_PREFIXES):
+        if name in known or name in RCLPY_PARAMETERS:
             continue
         close = difflib.get_close_matches(name, known, n=1)
         hint = f' (did you mean {close[0]}?)' if close else ''
@@ -269,7 +350,7 @@ def check_output_directory(path, what):
         raise ParameterError(f'{what} {exc}') from None
 
 
-def validate_parameters(requested, *, create_dirs=True):
+def validate_parameters(requested, *, create_dirs=True, input_topics=None):
     """Every parameter of the node, validated and typed, from the requested overrides.
 
     Parameters
@@ -281,6 +362,10 @@ def validate_parameters(requested, *, create_dirs=True):
         to rclpy.
     create_dirs : bool
         Check (and create) the ``record_bag`` directory.
+    input_topics : dict, optional
+        ``input_mode`` -> resolved names of its input topics (the node passes its own,
+        namespace and remapping applied); default :data:`INPUT_TOPICS`. Only
+        ``qos_overrides.<input topic>.subscription.{reliability,history,depth}`` are accepted.
 
     Returns
     -------
@@ -303,8 +388,13 @@ def validate_parameters(requested, *, create_dirs=True):
                                                          VehicleParams.reference())}
     physical |= {name for name, *_ in physical_parameters(TrackParams.reference(),
                                                           TrainParams.reference())}
-    _unknown(requested, sorted(set(node) | physical))
+    values = {r.name: _typed(r, requested[r.name]) for r in rows if r.name in requested
+              and r.name == 'input_mode'}
+    mode = values.get('input_mode', node['input_mode'].default)
+    inputs = (input_topics or INPUT_TOPICS)[mode]
+    _unknown(requested, sorted(set(node) | physical | set(qos_override_names(inputs))))
     values = {r.name: _typed(r, requested.get(r.name, r.default)) for r in rows}
+    _check_qos_overrides(requested, inputs)
     track, vehicle = load_track_vehicle(values['track_file'], values['vehicle_file'])
     if values['train_file']:
         try:
@@ -329,7 +419,13 @@ def validate_parameters(requested, *, create_dirs=True):
         track, vehicle = apply_overrides(track, vehicle, phys)
     except ParameterError as exc:              # valid one by one, not together
         raise ParameterError(f'parameters {", ".join(sorted(phys))}: {exc}') from None
-    values.update({name: value for name, value, _u, _d in physical_parameters(track, vehicle)})
+    rows = physical_parameters(track, vehicle)
+    for name, value, unit, _d in rows:
+        bounds = physical_bounds(name)
+        if bounds is not None and not bounds[0] <= value <= bounds[1]:
+            raise ParameterError(f'parameter {name} must be in [{bounds[0]:g}, {bounds[1]:g}] '
+                                 f'{unit}, got {value:g}')
+    values.update({name: value for name, value, _u, _d in rows})
     if values['record_bag'] and create_dirs:
         check_output_directory(values['record_bag'], 'record_bag')
     return values
@@ -419,8 +515,10 @@ def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
     return table, str(path)
 
 
-__all__ = ['NODE_NAME', 'NodeParam', 'RCLPY_PARAMETERS', 'TrackParams', 'TrainParams',
+__all__ = ['INPUT_TOPICS', 'NODE_NAME', 'NodeParam', 'PHYSICAL_UPPER', 'QOS_OVERRIDE_POLICIES',
+           'RCLPY_PARAMETERS', 'RUNTIME_PARAMETERS', 'TrackParams', 'TrainParams',
            'VehicleParams', 'apply_overrides', 'check_output_directory', 'is_train',
            'load_table', 'node_defaults',
-           'node_parameters', 'physical', 'physical_parameters', 'read_params_file',
-           'resolve_parameters', 'validate_parameters']
+           'node_parameters', 'physical', 'physical_bounds', 'physical_parameters',
+           'qos_override_names', 'read_params_file',
+           'resolve_parameters', 'typed_value', 'validate_parameters']

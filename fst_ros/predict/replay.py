@@ -33,7 +33,7 @@ from fst_ros.bag.common import RIHS01_RE
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.invert import PARTS as INVERT_PARTS
 from fst_ros.predict.invert import check_invert, load_invert
-from fst_ros.predict.parameters import NODE_NAME, check_output_directory, load_table, physical
+from fst_ros.predict.parameters import check_output_directory, load_table, physical
 from fst_ros.predict.roughness import check_profiles, load_roughness
 
 #: the input topics read in each input_mode, {bag topic: (engine input kind, type)}
@@ -134,6 +134,8 @@ def replay(bag, out, params, *, progress=None, log=print):
         outputs.update({t.absolute: t.type for t in msg_topics.INVERT_TOPICS.values()})
     frame = params['track_frame']
     period = int(params['diagnostics_period_s'] * 1e9)
+    # as the node under its default name: hardware_id, else the node's fully qualified name
+    hardware_id = params.get('hardware_id') or engine.status_prefix
     total = sum(topics[t].message_count for t in wanted)
     writer = bag_writer(out, flush_period_s=None)     # in a child process on >1 CPU
     try:
@@ -160,7 +162,7 @@ def replay(bag, out, params, *, progress=None, log=print):
                 first = recv
             last = recv
             while recv >= next_diag:      # the node's diagnostics timer, in bag time
-                _diagnostics(writer, engine, next_diag, table)
+                _diagnostics(writer, engine, next_diag, hardware_id)
                 next_diag += period
             writer.write(msg.topic, msg.data, recv, msg.publish_time_ns)
             out_pred = engine.feed(wanted[msg.topic][0], msg.data, recv)
@@ -182,7 +184,7 @@ def replay(bag, out, params, *, progress=None, log=print):
             if progress and (done % 500 == 0 or done == total):
                 progress(done, total)
         if next_diag is not None:
-            _diagnostics(writer, engine, next_diag, table)
+            _diagnostics(writer, engine, next_diag, hardware_id)
         result.bag_seconds = (last - first) / 1e9 if first is not None else 0.0
     finally:
         writer.close()
@@ -193,9 +195,8 @@ def replay(bag, out, params, *, progress=None, log=print):
     return result
 
 
-def _diagnostics(writer, engine, now, table):
-    data = m.diagnostics_payload(engine.diagnostics(now), now,
-                                 f'{NODE_NAME} {table.digest()[:12]}')
+def _diagnostics(writer, engine, now, hardware_id):
+    data = m.diagnostics_payload(engine.diagnostics(now), now, hardware_id)
     writer.write(DIAGNOSTICS_TOPIC, data, now)
 
 

@@ -34,7 +34,7 @@ from fst_ros.vehicle.grid import TableError
 from fst_ros.vehicle.train import VehicleModel
 
 OK, WARN = 0, 1
-STATUS_NAME = 'fst_ros predictor: roughness'
+STATUS_NAME = 'roughness'   #: the task; the engine prefixes the node's name
 
 
 @dataclass

@@ -11,6 +11,7 @@ The callbacks only convert messages and call :class:`fst_ros.predict.engine.Pred
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 import rclpy
@@ -20,12 +21,14 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.exceptions import NameValidationException, ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
 from rclpy.node import Node
+from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverridingOptions
 
 from fst_ros.paramset import ParameterError
 from fst_ros.msgs import payloads as m
@@ -36,21 +39,33 @@ from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.invert import check_invert, load_invert
 from fst_ros.predict.roughness import check_profiles, load_roughness
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
-from fst_ros.predict.parameters import (NODE_NAME, load_table, node_parameters, physical,
-                                    physical_parameters, validate_parameters)
+from fst_ros.predict.engine import WARN
+from fst_ros.predict.parameters import (NODE_NAME, RCLPY_PARAMETERS, RUNTIME_PARAMETERS,
+                                        load_table, node_parameters, physical,
+                                        physical_bounds, physical_parameters, typed_value,
+                                        validate_parameters)
 
 #: how often (wall time, s) the recording checks for messages that have waited long enough
 BAG_CHECK_PERIOD_S = 0.25
 #: inputs and predictions reach the disk within ~1 s (the writer's default wait); /diagnostics
 #: may wait 10 s, so an idle node (only /diagnostics, at 1 Hz) writes one chunk per 10 s
 DIAGNOSTICS_FLUSH_PERIOD_S = 10.0
-RCLError = _rclpy.RCLError        #: rcl's errors (malformed --ros-args, invalid names)
+#: rcl's errors (malformed --ros-args, invalid names, bad QoS override values). Their class
+#: (``RCLError``) has no public name in rclpy (only the private
+#: ``rclpy.impl.implementation_singleton``); it subclasses RuntimeError, which is caught.
+RCLError = RuntimeError
+#: what a failed configure or activate can raise: bad parameters or files (one line each)
+CONFIGURE_ERRORS = (ParameterError, BagError, ParameterException, NameValidationException,
+                    InvalidQosOverridesError, ValueError, RuntimeError)
+
 
 def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
+    """ParameterDescriptor: description with the unit, choices in additional_constraints,
+    the numeric range as integer_range or floating_point_range."""
     text = f'{desc} [{unit}]' if unit and unit != '-' else desc
-    if choices:
-        text += f' (one of: {", ".join(choices)})'
     d = ParameterDescriptor(description=text, read_only=read_only)
+    if choices:
+        d.additional_constraints = f'one of: {", ".join(choices)}'
     if lower is not None and isinstance(lower, int) and isinstance(upper, int):
         d.integer_range = [IntegerRange(from_value=lower, to_value=upper, step=1)]
     elif lower is not None:
@@ -59,102 +74,281 @@ def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
     return d
 
 
-class PredictorNode(Node):
-    """rclpy node around :class:`PredictorEngine` (see the module docstring)."""
+class PredictorNode(LifecycleNodeMixin, Node):
+    """rclpy lifecycle node around :class:`PredictorEngine` (see the module docstring).
 
-    def __init__(self, **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
+    Lifecycle (``lifecycle_msgs`` services ``<node>/change_state``, ``<node>/get_state``):
+
+    * **configure**: validates the parameters (one code path with fst-replay), declares them,
+      loads or builds the tables (publishing ``starting: building ...`` on /diagnostics with
+      the progress meanwhile), creates the output publishers and opens the recording;
+    * **activate**: creates the input subscriptions (their QoS: ``input_reliability``, then
+      the ``qos_overrides.<topic>.subscription.*`` parameters); outputs and /diagnostics flow;
+    * **deactivate**: destroys the subscriptions (no outputs, no /diagnostics);
+    * **cleanup**: closes the recording, drops the tables and publishers;
+    * **shutdown** (from any state): as deactivate + cleanup.
+
+    A failed configure returns FAILURE (the node stays unconfigured) and logs the one-line
+    reason; with ``start`` (the default) and the ``autostart`` parameter true the
+    constructor configures and activates at once and raises that reason instead.
+    ``main`` (the ``predictor`` executable) builds the node with ``start=False`` and runs the
+    autostart transitions inside a multi-threaded executor, so that the parameter services and
+    /diagnostics answer while the tables are built.
+
+    Threads: the transitions run in their own callback group; the input callbacks, the
+    timers and the parameter callbacks share the default (mutually exclusive) group; a lock
+    guards the engine and the entities the transitions create and destroy.
+    """
+
+    def __init__(self, *, start=True, **kwargs):
+        # every requested override becomes a declared parameter (rclpy's public route to the
+        # values of -p and --params-file); configure validates them, then declares each node
+        # parameter again with its type, range and descriptor
+        Node.__init__(self, NODE_NAME, automatically_declare_parameters_from_overrides=True,
+                      **kwargs)
+        self._transitions = MutuallyExclusiveCallbackGroup()
+        LifecycleNodeMixin.__init__(self, callback_group=self._transitions)
+        self._lock = threading.RLock()
+        self.autostart = self._requested_autostart()
+        self.p = self.engine = self.bag = self.table = None
+        self.configure_error = None      # why the last configure failed (an exception)
+        self.finalized = False           # the shutdown transition ran
+        self._active = False
+        self._starting = None            # [what, done, total] while configure builds
+        self._subs, self._diag_timer, self._bag_timer = [], None, None
+        self._outputs = []                # every output publisher (lifecycle publishers)
+        self.input_qos = {}               # input key -> the QoSProfile its subscription got
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS['diagnostics'].name,
+                                              OUTPUT_QOS)
+        self.sim_time = self.get_parameter('use_sim_time').value
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
+                          on_clock_change=False), post_callback=self._on_clock_jump)
+        if self.sim_time:
+            self.create_timer(5.0, self._check_clock,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if start and self.autostart:
+            self.start()
+
+    def _requested_autostart(self):
+        """The ``autostart`` override (default true), read before configure."""
+        if not self.has_parameter('autostart'):
+            return True
+        value = self.get_parameter('autostart').value
+        if not isinstance(value, bool):
+            raise ParameterError(f'parameter autostart must be true or false, got {value!r}')
+        return value
+
+    def start(self):
+        """Configure, then activate; raises the reason when a transition fails."""
+        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            raise self.configure_error or ParameterError('configure failed')
+        if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+            raise self.configure_error or ParameterError('activate failed')
+
+    # -- lifecycle transitions -------------------------------------------------------------
+    def _failed(self, what, exc):
+        self.configure_error = exc
+        if not self.autostart:           # autostart: start() raises it (one line, exit 2)
+            self.get_logger().error(f'{what} failed: {_one_line(exc)}')
+        return TransitionCallbackReturn.FAILURE
+
+    def on_configure(self, state):
+        """Validate and declare the parameters, load or build the tables, create the
+        publishers, open the recording."""
+        self.configure_error = None
+        try:
+            self._configure()
+        except CONFIGURE_ERRORS as exc:
+            self._cleanup()
+            return self._failed('configure', exc)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        """Create the input subscriptions; outputs and /diagnostics flow."""
+        try:
+            with self._lock:
+                self._subscribe()
+                self._active = True
+        except CONFIGURE_ERRORS as exc:
+            self._unsubscribe()
+            return self._failed('activate', exc)
+        self.get_logger().info('active: subscribed to ' + ', '.join(
+            self.resolve_topic_name(TOPICS[k].name) for k in self.input_qos))
+        return super().on_activate(state)
+
+    def on_deactivate(self, state):
+        """Destroy the input subscriptions."""
+        self._unsubscribe()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state):
+        """Close the recording, drop the tables and the publishers."""
+        self._cleanup()
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state):
+        """Undo everything (from any state); the recording is closed."""
+        self._unsubscribe()
+        self._cleanup()
+        self.finalized = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state):
+        """An error in a transition: undo everything, back to unconfigured."""
+        self._unsubscribe()
+        self._cleanup()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _configure(self):
         self.p, track, vehicle = self._declare_parameters()
         config = engine_config(self.p)        # a bad layout fails before the table is built
         check_profiles(self.p, config.layout)
         check_invert(self.p)
+        self.hardware_id = self.p['hardware_id'] or self.get_fully_qualified_name()
+        self._diag_timer = self.create_timer(self.p['diagnostics_period_s'],
+                                             self._publish_diagnostics)
         self.table, self.table_path = self._load_table(track, vehicle)
         self.roughness = load_roughness(self.p, config.layout, self.table,
                                         log=self.get_logger().info)
         self.invert = load_invert(self.p, self.table, live=True, log=self.get_logger().info,
                                   progress=self._progress('the invert table'))
-        self.engine = PredictorEngine(self.table, config, table_path=self.table_path,
-                                      roughness=self.roughness, invert=self.invert)
+        engine = PredictorEngine(self.table, config, table_path=self.table_path,
+                                 roughness=self.roughness, invert=self.invert,
+                                 status_prefix=self.get_fully_qualified_name())
         self.frame = self.p['track_frame']
-        self.pub_force = self.create_publisher(WrenchStamped, TOPICS['force'].name, OUTPUT_QOS)
-        self.pub_disp = self.create_publisher(PointStamped, TOPICS['displacement'].name,
-                                              OUTPUT_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS['diagnostics'].name,
-                                              OUTPUT_QOS)
         self.topics = dict(TOPICS)        # every topic of this node by key, wheelsets too
+        pub = self._create_output
+        self.pub_force = pub(WrenchStamped, TOPICS['force'].name)
+        self.pub_disp = pub(PointStamped, TOPICS['displacement'].name)
         self.pub_wheelsets = []           # (force, displacement) publishers of wheelset j + 1
-        if self.engine.train:
+        if engine.train:
             per = topics.wheelset_topics(self.table.n_wheelsets)
             self.topics.update(per)
             for j in range(1, self.table.n_wheelsets + 1):
                 self.pub_wheelsets.append(tuple(
-                    self.create_publisher(cls, per[f'wheelset_{j}/{role}'].name, OUTPUT_QOS)
+                    pub(cls, per[f'wheelset_{j}/{role}'].name)
                     for cls, role in ((WrenchStamped, 'force'),
                                       (PointStamped, 'displacement'))))
         self.pub_invert = None            # (slab forces, total) publishers with invert on
         if self.invert.state == 'on':
             self.topics.update(topics.INVERT_TOPICS)
             self.pub_invert = tuple(
-                self.create_publisher(cls, topics.INVERT_TOPICS[key].name, OUTPUT_QOS)
+                pub(cls, topics.INVERT_TOPICS[key].name)
                 for cls, key in ((JointState, 'invert/slab_forces'),
                                  (WrenchStamped, 'invert/total_force')))
-        qos = input_qos(self.p['input_reliability'])
-        self.bag = None
+        self.input_keys = (['odometry'] if self.p['input_mode'] == 'odometry'
+                           else ['speed', 'position'])
         if self.p['record_bag']:
-            self._open_bag(qos)
-        if self.p['input_mode'] == 'odometry':
-            self.create_subscription(Odometry, TOPICS['odometry'].name, self._on_odometry, qos,
-                                     raw=True)
-        else:
-            self.create_subscription(TwistStamped, TOPICS['speed'].name, self._on_speed, qos,
-                                     raw=True)
-            self.create_subscription(PointStamped, TOPICS['position'].name, self._on_position,
-                                     qos, raw=True)
-        self.create_timer(self.p['diagnostics_period_s'], self._publish_diagnostics)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.bag is not None:                # wall time: a paused /clock flushes too
-            self.create_timer(BAG_CHECK_PERIOD_S, self.bag.flush_due, clock=steady)
-        self.sim_time = self.get_parameter('use_sim_time').value
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._jump_handle = self.get_clock().create_jump_callback(
-            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
-                          on_clock_change=False), post_callback=self._on_clock_jump)
-        if self.sim_time:
-            self.create_timer(5.0, self._check_clock, clock=steady)
+            self._open_bag()
+            # wall time: a paused /clock flushes too
+            self._bag_timer = self.create_timer(BAG_CHECK_PERIOD_S, self.bag.flush_due,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
+        with self._lock:
+            self.engine, self._starting = engine, None
         wheelsets = (f'; {self.table.n_wheelsets} wheelsets on wheelset_<j>/* topics'
-                     if self.engine.train else '')
+                     if engine.train else '')
         wheelsets += '; invert on invert/*' if self.pub_invert else ''
         self.get_logger().info(f'ready: {self.table.describe()} (table {self.table_path}); '
                                f'inputs {self.p["input_mode"]}, frame {self.frame!r}'
                                f'{wheelsets}')
 
+    def _create_output(self, cls, name):
+        publisher = self.create_lifecycle_publisher(cls, name, OUTPUT_QOS)
+        self._outputs.append(publisher)
+        return publisher
+
+    def _subscribe(self):
+        """Create the input subscriptions: ``input_reliability`` gives the base profile,
+        ``qos_overrides.<topic>.subscription.{reliability,history,depth}`` override it per
+        topic (rclpy's QoSOverridingOptions, declared read-only by rclpy)."""
+        callbacks = {'speed': (TwistStamped, self._on_speed),
+                     'position': (PointStamped, self._on_position),
+                     'odometry': (Odometry, self._on_odometry)}
+        for key in self.input_keys:
+            cls, callback = callbacks[key]
+            qos = input_qos(self.p['input_reliability'])   # rclpy overrides it in place
+            self._subs.append(self.create_subscription(
+                cls, TOPICS[key].name, callback, qos, raw=True,
+                qos_overriding_options=QoSOverridingOptions.with_default_policies()))
+            self.input_qos[key] = qos
+
+    def _unsubscribe(self):
+        with self._lock:
+            self._active = False
+            for sub in self._subs:
+                self.destroy_subscription(sub)
+            self._subs = []
+
+    def _cleanup(self):
+        """Undo configure (safe on a partial one)."""
+        with self._lock:
+            self.close()
+            for timer in (self._diag_timer, self._bag_timer):
+                if timer is not None:
+                    self.destroy_timer(timer)
+            self._diag_timer = self._bag_timer = None
+            for publisher in self._outputs:
+                self.destroy_lifecycle_publisher(publisher)
+            self._outputs = []
+            self.engine = self.table = self.bag = None
+            self._starting = None
+
     # -- set-up ---------------------------------------------------------------------------
+    def _requested(self):
+        """The requested values: every parameter declared now (the overrides, declared
+        automatically at construction; after a configure, the validated values)."""
+        names = self.list_parameters([], 0).names
+        return {name: self.get_parameter(name).value for name in names
+                if name not in RCLPY_PARAMETERS}
+
+    def _redeclare(self, name, value, descriptor):
+        """Declare ``name`` with its validated value and descriptor; an automatically
+        declared override (not read-only) is undeclared first, a parameter a previous
+        configure declared read-only is kept (its value cannot have changed)."""
+        if self.has_parameter(name):
+            if self.describe_parameter(name).read_only:
+                return
+            self.undeclare_parameter(name)
+        self.declare_parameter(name, value, descriptor, ignore_override=True)
+
     def _declare_parameters(self):
         """Validate what the user asked for (one code path with fst-replay), then declare
-        every parameter with its validated value and type; returns (values, track, vehicle).
+        every parameter with its validated value, type and descriptor; returns (values,
+        track, vehicle).
 
         rclpy would refuse an integer literal for a double parameter and ignore unknown
-        names; the requested values are therefore read from the node's overrides (the
-        ``-p`` arguments and params files rclpy has merged for this node) and validated by
-        :func:`fst_ros.predict.parameters.validate_parameters` first.
+        names; the requested values are therefore read from the automatically declared
+        overrides (the ``-p`` arguments and params files rclpy has merged for this node) and
+        validated by :func:`fst_ros.predict.parameters.validate_parameters` first.
         """
-        requested = {name: p.value for name, p in self._parameter_overrides.items()}
-        values = validate_parameters(requested)
+        resolve = self.resolve_topic_name
+        inputs = {'separate': (resolve(TOPICS['speed'].name), resolve(TOPICS['position'].name)),
+                  'odometry': (resolve(TOPICS['odometry'].name),)}
+        values = validate_parameters(self._requested(), input_topics=inputs)
         for row in node_parameters():
-            self.declare_parameter(row.name, values[row.name],
-                                   _descriptor(row.description, row.unit, row.lower,
-                                               row.upper, row.choices),
-                                   ignore_override=True)
+            self._redeclare(row.name, values[row.name],
+                            _descriptor(row.description, row.unit, row.lower, row.upper,
+                                        row.choices, read_only=row.read_only))
         track, vehicle = physical(values)
         for name, value, unit, doc in physical_parameters(track, vehicle):
-            self.declare_parameter(name, value, _descriptor(doc, unit), ignore_override=True)
+            bounds = physical_bounds(name) or (None, None)
+            self._redeclare(name, value, _descriptor(doc, unit, *bounds))
+        for name in self.list_parameters(['qos_overrides'], 0).names:
+            # declared again, read-only, by rclpy's QoSOverridingOptions at activate
+            if not self.describe_parameter(name).read_only:
+                self.undeclare_parameter(name)
         return values, track, vehicle
 
     def _progress(self, what):
-        """progress(done, total) logging 'building <what>: done/total speeds' every 2 s."""
+        """progress(done, total) logging 'building <what>: done/total speeds' every 2 s and
+        keeping the count for the ``starting`` status of /diagnostics."""
         log, state = self.get_logger(), {'t': 0.0}
 
         def progress(done, total):
+            self._starting = [what, int(done), int(total)]
             if time.monotonic() - state['t'] > 2.0 or done == total:
                 state['t'] = time.monotonic()
                 log.info(f'building {what}: {done}/{total} speeds')
@@ -165,7 +359,7 @@ class PredictorNode(Node):
         return load_table(self.p, track, vehicle, log=log.info, warn=log.warning,
                           progress=self._progress('the harmonic table'))
 
-    def _open_bag(self, input_qos_profile):
+    def _open_bag(self):
         """Open the recording; the outputs are added now, each input at its first message.
 
         As rosbag2 records, each topic stores the QoS its publishers offer as the ROS graph
@@ -183,7 +377,8 @@ class PredictorNode(Node):
           is recorded (:meth:`_add_input_topic`), so an input that never delivers a message
           is not in the bag.  If the graph does not list any publisher yet at that first
           message, the topic gets the node's own subscription QoS instead (the only profile
-          known to be compatible with the unseen publisher) and a warning is logged.
+          known to be compatible with the unseen publisher, overrides applied) and a warning
+          is logged.
 
         The type hash is the publishers' (the first valid one), else that of the installed
         type description (:func:`fst_ros.bag.type_description_hash`).
@@ -191,7 +386,6 @@ class PredictorNode(Node):
         from fst_ros.bag import BagWriter
         self.bag = BagWriter(self.p['record_bag'])
         self._bag_inputs = set()                  # input topics added to the bag so far
-        self._input_qos_profile = input_qos_profile
         outputs = ['force', 'displacement', 'diagnostics']
         outputs += [key for key in self.topics if key.startswith(('wheelset_', 'invert/'))]
         for key in outputs:
@@ -221,27 +415,53 @@ class PredictorNode(Node):
         """Add input topic ``key`` (resolved ``name``) to the bag before its first message."""
         profiles, type_hash = self._offered(TOPICS[key])
         if not profiles:
-            profiles = self._input_qos_profile
+            profiles = self.input_qos[key]
             self.get_logger().warning(f'recording {name}: the graph lists no publisher yet; '
                                       'storing the subscription QoS as its offered QoS')
         self.bag.add_topic(name, TOPICS[key].type, profiles, type_hash)
         self._bag_inputs.add(key)
 
-    # -- time ----------------------------------------------------------------------------
     def _on_set_parameters(self, params):
-        """Refuse a runtime switch of use_sim_time: without /clock the node's timers (and so
-        /diagnostics) would stop silently."""
+        """Validate a run-time change: the monitoring thresholds (RUNTIME_PARAMETERS) are
+        range-checked as at start-up (rclpy checks the descriptors' ranges and read_only
+        too); use_sim_time cannot be switched (without /clock the node's timers, and so
+        /diagnostics, would stop silently)."""
+        rows = {r.name: r for r in node_parameters()}
         for p in params:
             if p.name == 'use_sim_time' and p.value != self.sim_time:
                 return SetParametersResult(
                     successful=False, reason='use_sim_time is fixed at start-up; restart the '
                     'node with --ros-args -p use_sim_time:=true|false')
+            if p.name in RUNTIME_PARAMETERS:
+                try:
+                    typed_value(rows[p.name], p.value)
+                except ParameterError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
+    def _after_set_parameters(self, params):
+        """Apply accepted threshold changes: the engine uses them from the next message; a
+        new diagnostics_period_s re-creates the /diagnostics timer."""
+        changed = {p.name: float(p.value) for p in params if p.name in RUNTIME_PARAMETERS}
+        with self._lock:
+            if self.p is not None:
+                self.p.update(changed)
+            if self.engine is not None:
+                self.engine.set_thresholds(**{k: v for k, v in changed.items()
+                                              if k != 'diagnostics_period_s'})
+            if 'diagnostics_period_s' in changed and self._diag_timer is not None:
+                self.destroy_timer(self._diag_timer)
+                self._diag_timer = self.create_timer(changed['diagnostics_period_s'],
+                                                     self._publish_diagnostics)
+
+    # -- time ----------------------------------------------------------------------------
     def _on_clock_jump(self, jump):
         """The ROS clock jumped back (a /clock restart): reset the inputs at once."""
         if jump.delta.nanoseconds < 0:
-            self.engine.clock_jumped(jump.delta.nanoseconds / 1e9)
+            with self._lock:
+                if self.engine is None:
+                    return
+                self.engine.clock_jumped(jump.delta.nanoseconds / 1e9)
             self.get_logger().warning(f'the clock jumped back by '
                                       f'{-jump.delta.nanoseconds / 1e9:.3f} s: inputs reset')
 
@@ -273,12 +493,15 @@ class PredictorNode(Node):
         self._on_input('odometry', raw, info)
 
     def _on_input(self, kind, raw, info):
-        recv = self._now()
-        self._record(kind, raw, recv, info.get('source_timestamp'))
-        t0 = time.perf_counter()
-        out = self.engine.feed(kind, raw, recv)
-        if out is not None:
-            self._publish(out, t0)
+        with self._lock:
+            if not self._active:                 # deactivated while the message waited
+                return
+            recv = self._now()
+            self._record(kind, raw, recv, info.get('source_timestamp'))
+            t0 = time.perf_counter()
+            out = self.engine.feed(kind, raw, recv)
+            if out is not None:
+                self._publish(out, t0)
 
     def _publish(self, out, t0):
         force, disp = m.output_payloads(out, self.frame)
@@ -305,18 +528,35 @@ class PredictorNode(Node):
                 self._record('invert/total_force', slabs[1], now)
 
     def _publish_diagnostics(self):
-        now = self._now()
-        data = m.diagnostics_payload(self.engine.diagnostics(now), now,
-                                     f'{NODE_NAME} {self.table.digest()[:12]}')
-        self.pub_diag.publish(data)
-        self._record('diagnostics', data, now)
+        """/diagnostics: the engine's statuses while active; while configure builds a table,
+        one ``<fqn>: table`` status WARN ``starting: building <table>: done/total speeds``;
+        nothing while inactive."""
+        with self._lock:
+            now = self._now()
+            if self.engine is None:
+                if self._starting is None:
+                    return
+                what, done, total = self._starting
+                statuses = [(f'{self.get_fully_qualified_name()}: table', WARN,
+                             f'starting: building {what}: {done}/{total} speeds',
+                             [('state', 'starting'), ('done', str(done)),
+                              ('total', str(total))])]
+            elif not self._active:
+                return
+            else:
+                statuses = self.engine.diagnostics(now)
+            data = m.diagnostics_payload(statuses, now, self.hardware_id)
+            self.pub_diag.publish(data)
+            if self.engine is not None:
+                self._record('diagnostics', data, now)
 
     def close(self):
         """Finish the bag (summary + metadata.yaml); safe to call twice."""
-        if self.bag is not None and not self.bag.closed:
-            self.bag.close()
-            self.get_logger().info(f'bag closed: {self.p["record_bag"]} '
-                                   f'({self.bag.message_count} messages)')
+        with self._lock:
+            if self.bag is not None and not self.bag.closed:
+                self.bag.close()
+                self.get_logger().info(f'bag closed: {self.p["record_bag"]} '
+                                       f'({self.bag.message_count} messages)')
 
     def destroy_node(self):
         """Close the bag, then destroy the node."""
@@ -325,7 +565,8 @@ class PredictorNode(Node):
 
 
 def main(args=None):
-    """Entry point: run the node until SIGINT/SIGTERM; returns the exit code."""
+    """Entry point: run the node until SIGINT/SIGTERM (or the shutdown transition); returns
+    the exit code (2 with one line on stderr when the autostart configure fails)."""
     if args is None:
         args = sys.argv
     if any(a in ('-h', '--help') for a in args[1:]):
@@ -336,19 +577,37 @@ def main(args=None):
     except RCLError as exc:                  # malformed --ros-args
         print(f'predictor: {_one_line(exc)}', file=sys.stderr)
         return 2
-    node = None
+    node = executor = None
     try:
-        node = PredictorNode()
-        rclpy.spin(node)
+        node = PredictorNode(start=False)
+        # two threads: the transitions (table build) in one, parameter services, timers and
+        # inputs in the other
+        executor = MultiThreadedExecutor(num_threads=2)
+        executor.add_node(node)
+        failed = []                          # the autostart's exception, raised here
+        if node.autostart:
+            def autostart():
+                timer.cancel()
+                try:
+                    node.start()
+                except Exception as exc:     # noqa: BLE001 - re-raised in the main thread
+                    failed.append(exc)
+            timer = node.create_timer(0.0, autostart, callback_group=node._transitions)
+        while rclpy.ok() and not node.finalized and not failed:
+            executor.spin_once(timeout_sec=0.2)
+        if failed:
+            raise failed[0]
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError, BagError, ParameterException, NameValidationException,
-            RCLError) as exc:
+            InvalidQosOverridesError, RCLError) as exc:
         if not rclpy.ok():                   # SIGINT/SIGTERM shut the context down mid-start
             return 0
         print(f'predictor: {_one_line(exc)}', file=sys.stderr)
         return 2
     finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=5.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

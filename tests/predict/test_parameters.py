@@ -1,6 +1,7 @@
 """Parameters: one validator for the node and the replay, the table_file policy, clear errors."""
 import hashlib
 import io
+import re
 import os
 import subprocess
 import sys
@@ -53,7 +54,26 @@ def test_integer_literals_are_accepted_for_doubles_and_values_are_typed():
     assert values['table_max_speed_kmh'] == 320.0 and type(values['table_max_speed_kmh']) is float
     assert type(values['stale_timeout_s']) is float and type(values['table_harmonics']) is int
     assert values['track.EI1'] == 1e7 and values['vehicle.kH'] == 0.0
-    assert validate_parameters({'use_sim_time': True, 'qos_overrides./speed.depth': 5})
+    assert validate_parameters({'use_sim_time': True,
+                                'qos_overrides./speed.subscription.depth': 5})
+
+
+@pytest.mark.parametrize('name,value,message', [
+    ('qos_overrides./speed.depth', 5, "unknown parameter 'qos_overrides./speed.depth'"),
+    ('qos_overrides./contact_force.publisher.reliability', 'best_effort', 'unknown parameter'),
+    ('qos_overrides./odom.subscription.reliability', 'reliable', 'unknown parameter'),
+    ('qos_overrides./speed.subscription.durability', 'volatile', 'unknown parameter'),
+    ('qos_overrides./speed.subscription.reliability', 'sometimes', 'must be one of'),
+    ('qos_overrides./position.subscription.depth', 0, 'must be an integer in [1, 10000]'),
+])
+def test_qos_overrides_other_than_the_inputs_are_refused(name, value, message):
+    """Issue 24 defect 4: every qos_overrides.* name was accepted and ignored; only the
+    input subscriptions' reliability, history and depth are overridable."""
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        validate_parameters({name: value})
+    inputs = {'separate': ('/train1/speed', '/train1/position'), 'odometry': ('/odom',)}
+    assert validate_parameters({'qos_overrides./train1/speed.subscription.history': 'keep_all'},
+                               input_topics=inputs)
 
 
 @pytest.mark.parametrize('override,message', BAD)

@@ -234,9 +234,9 @@ def test_diagnostics_list_the_parts_memory_and_source(half, rough, small_table_f
     _drive(eng, np.arange(120.0, 121.0, 0.1), np.full(10, V))
     stats = {name: (level, msg, dict(values)) for name, level, msg, values
              in eng.diagnostics(10 * S)}
-    pred = stats['fst_ros predictor: prediction'][2]
+    pred = stats['/fst_predictor: prediction'][2]
     assert pred['parts'] == 'static + parametric + roughness (R)'
-    level, msg, vals = stats['fst_ros predictor: roughness']
+    level, msg, vals = stats['/fst_predictor: roughness']
     assert level == 0 and 'section(s) R' in msg
     assert vals['state'] == 'on' and vals['included'] == 'R'
     assert float(vals['memory_MB']) > 0.1
@@ -252,9 +252,9 @@ def test_diagnostics_list_the_parts_memory_and_source(half, rough, small_table_f
         e = _engine(dict(half['params'], **extra), table)
         _drive(e, [120.0], [V])
         stats = {n: (lv, m, dict(v)) for n, lv, m, v in e.diagnostics(S)}
-        assert stats['fst_ros predictor: roughness'][2]['state'] == state
-        assert text in stats['fst_ros predictor: roughness'][1]
-        assert text in stats['fst_ros predictor: prediction'][2]['parts']
+        assert stats['/fst_predictor: roughness'][2]['state'] == state
+        assert text in stats['/fst_predictor: roughness'][1]
+        assert text in stats['/fst_predictor: prediction'][2]['parts']
 
 
 def test_above_the_roughness_grid_the_part_is_omitted_and_warned(half):

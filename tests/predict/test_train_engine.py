@@ -103,10 +103,10 @@ def test_a_wheelset_off_slab_gets_its_static_load_and_nan(table, tmp_path):
     assert engine.solver.state.n_solves == 1                # not solved off slab
     statuses = {name: (level, msg, dict(values))
                 for name, level, msg, values in engine.diagnostics(2 * S)}
-    level, msg, values = statuses['fst_ros predictor: wheelset 3']
+    level, msg, values = statuses['/fst_predictor: wheelset 3']
     assert level == OK and 'outside floating-slab sections' in msg
     assert values['section'] == 'none (not floating slab)' and values['off_slab'] == '2'
-    assert statuses['fst_ros predictor: wheelset 1'][2]['off_slab'] == '1'
+    assert statuses['/fst_predictor: wheelset 1'][2]['off_slab'] == '1'
     assert engine.totals['off_slab'] == 2
 
 
@@ -124,7 +124,7 @@ def test_the_section_with_most_wheelsets_sets_the_phase_ties_go_to_the_front(tab
         np.testing.assert_array_equal(out.wheelsets.forces,
                                       solver.update(v, 205.0 - joint, 0.0).forces)
         assert engine.totals['mixed_joints'] == 1         # 98 m apart: not a multiple of 6 m
-        status = dict((s[0], s) for s in engine.diagnostics(S))['fst_ros predictor: prediction']
+        status = dict((s[0], s) for s in engine.diagnostics(S))['/fst_predictor: prediction']
         assert status[1] == WARN and 'out of phase' in status[2]
         assert dict(status[3])['reference_section'] == ref
     engine.on_position(S, 'track', 150.0, S)              # all on A: no longer mixed
@@ -145,22 +145,22 @@ def test_loss_of_contact_of_one_wheelset_is_an_error_of_that_wheelset(table, mon
     monkeypatch.setattr(engine.solver, 'update', update)
     _run(engine, _samples(n=3))
     statuses = {s[0]: s for s in engine.diagnostics(S)}
-    assert statuses['fst_ros predictor: wheelset 3'][1] == ERROR
-    assert 'loss of contact' in statuses['fst_ros predictor: wheelset 3'][2]
-    assert dict(statuses['fst_ros predictor: wheelset 3'][3])['loss_of_contact'] == '3'
-    assert statuses['fst_ros predictor: wheelset 2'][1] == OK
-    assert statuses['fst_ros predictor: prediction'][1] == ERROR
+    assert statuses['/fst_predictor: wheelset 3'][1] == ERROR
+    assert 'loss of contact' in statuses['/fst_predictor: wheelset 3'][2]
+    assert dict(statuses['/fst_predictor: wheelset 3'][3])['loss_of_contact'] == '3'
+    assert statuses['/fst_predictor: wheelset 2'][1] == OK
+    assert statuses['/fst_predictor: prediction'][1] == ERROR
     names = [s[0] for s in engine.diagnostics(2 * S)]
-    assert names == ['fst_ros predictor: inputs', 'fst_ros predictor: prediction',
-                     *[f'fst_ros predictor: wheelset {j}' for j in range(1, 5)],
-                     'fst_ros predictor: table', 'fst_ros predictor: performance']
-    assert dict(statuses['fst_ros predictor: wheelset 1'][3]).keys() >= {
+    assert names == ['/fst_predictor: inputs', '/fst_predictor: prediction',
+                     *[f'/fst_predictor: wheelset {j}' for j in range(1, 5)],
+                     '/fst_predictor: table', '/fst_predictor: performance']
+    assert dict(statuses['/fst_predictor: wheelset 1'][3]).keys() >= {
         'static_load_N', 'chainage_m', 'contact_force_N', 'dmf', 'min_force_N',
         'rail_displacement_mm', 'section'}
-    table_status = dict(statuses['fst_ros predictor: table'][3])
+    table_status = dict(statuses['/fst_predictor: table'][3])
     assert table_status['kind'] == 'train' and table_status['wheelsets'] == '4'
     assert table_status['offsets_m'] == '0 -2.4 -12.6 -15'
-    assert statuses['fst_ros predictor: table'][2] == table.describe()
+    assert statuses['/fst_predictor: table'][2] == table.describe()
 
 
 @pytest.mark.parametrize('requested,message', [

@@ -82,9 +82,9 @@ def test_node_publishes_and_records_the_invert(ros, small_table_file, tmp_path):
         assert list(js.effort) == (-ref.forces).tolist()         # bit for bit, z up
         assert w.wrench.force.z == -ref.total
         assert any(p <= x < p + table.track.L for p in js.position)
-    assert ros.wait_for(lambda: any(s.name == 'fst_ros predictor: invert'
+    assert ros.wait_for(lambda: any(s.name == '/fst_predictor: invert'
                                     for a in diags for s in a.status), timeout=5)
-    status = [s for a in diags for s in a.status if s.name == 'fst_ros predictor: invert'][-1]
+    status = [s for a in diags for s in a.status if s.name == '/fst_predictor: invert'][-1]
     vals = {kv.key: kv.value for kv in status.values}
     assert vals['state'] == 'on' and 'roughness not included' in status.message
     assert vals['speeds_computed'] == '19/19' and int(vals['loaded_slabs']) >= 5
@@ -118,7 +118,7 @@ def test_lazy_node_computes_the_speeds_it_needs(ros, small_table_file, tmp_path,
     _publish(ros, samples)
     assert ros.wait_for(lambda: len(slabs) == len(samples))
     assert node.invert.table.computed.sum() == 6                   # 45-70 km/h around 54
-    assert ros.wait_for(lambda: any(s.name == 'fst_ros predictor: invert' and s.level == b'\x01'
+    assert ros.wait_for(lambda: any(s.name == '/fst_predictor: invert' and s.level == b'\x01'
                                     and 'on demand' in s.message
                                     for a in diags for s in a.status), timeout=5)
     assert list((tmp_path / 'cache').glob('i_*.npz'))            # saved in the cache
@@ -133,7 +133,7 @@ def test_disabled_invert_has_no_topics(ros, small_table_file):
     assert ros.wait_for(lambda: ros.client.count_publishers('contact_force'))
     assert ros.client.count_publishers(SLABS) == 0
     status = node.engine.diagnostics(node.get_clock().now().nanoseconds)[-1]
-    assert status[0] == 'fst_ros predictor: invert' and status[2].startswith('disabled')
+    assert status[0] == '/fst_predictor: invert' and status[2].startswith('disabled')
 
 
 def test_installed_node_refuses_a_bad_invert_table_file(small_table_file, ros_domain_id,

@@ -224,16 +224,16 @@ def test_bad_input_is_reported_and_the_node_keeps_running(ros, small_table_file)
                     return st, dict((kv.key, kv.value) for kv in st.values)
         return None, {}
 
-    assert ros.wait_for(lambda: status('fst_ros predictor: inputs')[1].get('position_jumps')
+    assert ros.wait_for(lambda: status('/fst_predictor: inputs')[1].get('position_jumps')
                         == '1', timeout=5)
-    st, values = status('fst_ros predictor: inputs')
+    st, values = status('/fst_predictor: inputs')
     assert values['invalid_speed'] == '2' and values['invalid_position'] == '1'
     assert values['wrong_frame_speed'] == '1' and values['wrong_frame_position'] == '1'
     assert values['out_of_order_position'] == '1'
     # nothing arrives any more: the inputs go stale, the node still publishes diagnostics
-    assert ros.wait_for(lambda: status('fst_ros predictor: inputs')[0].level == b'\x03',
+    assert ros.wait_for(lambda: status('/fst_predictor: inputs')[0].level == b'\x02',
                         timeout=5)
-    _, pred = status('fst_ros predictor: prediction')
+    _, pred = status('/fst_predictor: prediction')
     assert pred['absurd'] == '1'
     # and it still works
     ps.publish(_speed(t + 2_000_000_000, 10.0))

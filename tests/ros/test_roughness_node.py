@@ -97,13 +97,13 @@ def test_node_publishes_the_total_with_the_roughness_part(ros, tmp_path, rough_l
     def status(name):
         found = [s for a in diags for s in a.status if s.name == name]
         return found[-1] if found else None
-    assert ros.wait_for(lambda: status('fst_ros predictor: roughness') is not None, timeout=5)
-    rough = status('fst_ros predictor: roughness')
+    assert ros.wait_for(lambda: status('/fst_predictor: roughness') is not None, timeout=5)
+    rough = status('/fst_predictor: roughness')
     vals = {kv.key: kv.value for kv in rough.values}
     assert vals['state'] == 'on' and 'section(s) R' in rough.message
     assert vals['table'] == str(small_roughness_table_file)
     assert 'source_R' in vals and float(vals['memory_MB']) > 0.1
-    pred = {kv.key: kv.value for kv in status('fst_ros predictor: prediction').values}
+    pred = {kv.key: kv.value for kv in status('/fst_predictor: prediction').values}
     assert pred['parts'].startswith('static + parametric')
 
 

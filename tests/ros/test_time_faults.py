@@ -38,7 +38,7 @@ def _position(ns, x):
 def _inputs_status(diags):
     for arr in reversed(diags):
         for st in arr.status:
-            if st.name == 'fst_ros predictor: inputs':
+            if st.name == '/fst_predictor: inputs':
                 return st, {kv.key: kv.value for kv in st.values}
     return None, {}
 

@@ -91,7 +91,7 @@ def test_node_publishes_and_records_every_wheelset(ros, small_train_table_file, 
             assert f.wrench.force.z == -ref.wheelsets.forces[j - 1]
             assert d.point.z == -ref.wheelsets.rail_displacements[j - 1] and d.point.z < 0
             assert d.point.x == x + offsets[j - 1]
-    assert ros.wait_for(lambda: any(s.name == 'fst_ros predictor: wheelset 4'
+    assert ros.wait_for(lambda: any(s.name == '/fst_predictor: wheelset 4'
                                     for a in diags for s in a.status), timeout=5)
     node.close()
     reader = BagReader(bag)
