@@ -37,6 +37,7 @@ from fst_ros.msgs.topics import TRACK_FRAME
 from fst_ros.predict.monitor import ACCEPT, BAD, OLD, REANCHOR, InputMonitor
 from fst_ros.predict.results import Output, Wheelsets
 from fst_ros.predict.roughness import parts_text
+from fst_ros.predict.statuses import performance_status, table_status
 from fst_ros.track.layout import TrackLayout
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
 from fst_ros.vehicle.train_online import TrainOnlineSolver
@@ -428,7 +429,7 @@ class PredictorEngine:
             statuses += [self._wheelset_status(j) for j in range(self.model.n_wheelsets)]
             for counts in self.ws_window.values():
                 counts[:] = 0
-        statuses += [self._table_status(), self._performance_status()]
+        statuses += [table_status(self), performance_status(self)]
         if self.roughness is not None:
             statuses.append(self.roughness.status(self.weight, self.last_output))
         if self.invert is not None:
@@ -578,32 +579,3 @@ class PredictorEngine:
                                                                  'off_slab')]
         return (f'wheelset {j + 1}', level,
                 '; '.join(notes) or 'wheelset OK', values)
-
-    def _table_status(self):
-        if getattr(self, '_table_status_cache', None) is None:   # static: build it once
-            self._table_status_cache = self._build_table_status()
-        return self._table_status_cache
-
-    def _build_table_status(self):
-        t = self.table
-        values = [('digest', t.digest()), ('path', self.table_path), ('S', str(t.S)),
-                  ('speeds', str(t.speeds.size)),
-                  ('max_speed_kmh', f'{t.max_speed * 3.6:.2f}'),
-                  ('truncation_error_W', f'{t.truncation_errors.max():.2e}'),
-                  ('interpolation_error_W', f'{t.interpolation_error:.2e}'),
-                  ('track_digest', t.track.digest()), ('vehicle_digest', t.vehicle.digest())]
-        if self.train:
-            values += [('kind', 'train'), ('wheelsets', str(t.n_wheelsets)),
-                       ('offsets_m', ' '.join(f'{d:g}' for d in t.model.offsets))]
-        return ('table', OK, t.describe(), values)
-
-    def _performance_status(self):
-        st = self.solver.state
-        if self.latencies:
-            lat = np.array(self.latencies)
-            med, p99 = f'{np.median(lat) * 1e6:.1f}', f'{np.percentile(lat, 99) * 1e6:.1f}'
-        else:                                   # offline replay: nothing measured
-            med = p99 = 'n/a'
-        values = [('latency_median_us', med), ('latency_p99_us', p99),
-                  ('solves', str(st.n_solves)), ('factorisations', str(st.n_factorisations))]
-        return ('performance', OK, 'solve latency', values)

@@ -7,6 +7,10 @@ inputs and outputs to a rosbag2 MCAP bag. With ``train_file`` it predicts every 
 the train and publishes each on ``wheelset_<j>/contact_force`` and
 ``wheelset_<j>/rail_displacement`` too. Topics, frames, QoS and parameters: msg_docs/.
 The callbacks only convert messages and call :class:`fst_ros.predict.engine.PredictorEngine`.
+
+A lifecycle node: by default (``autostart`` true) it configures (loads or builds the tables)
+and activates (subscribes) itself; with ``-p autostart:=false`` it waits for
+``ros2 lifecycle set <node> configure`` and ``activate`` (msg_docs/parameters.md).
 """
 from __future__ import annotations
 
@@ -33,12 +37,13 @@ from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverriding
 from fst_ros.paramset import ParameterError
 from fst_ros.msgs import payloads as m
 from fst_ros.msgs import topics
-from fst_ros.msgs.topics import TOPICS, as_offered
+from fst_ros.msgs.topics import TOPICS
 from fst_ros.bag import BagError
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.invert import check_invert, load_invert
 from fst_ros.predict.roughness import check_profiles, load_roughness
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
+from fst_ros.ros.recording import RecordingMixin
 from fst_ros.predict.engine import WARN
 from fst_ros.predict.parameters import (NODE_NAME, RCLPY_PARAMETERS, RUNTIME_PARAMETERS,
                                         load_table, node_parameters, physical,
@@ -47,9 +52,6 @@ from fst_ros.predict.parameters import (NODE_NAME, RCLPY_PARAMETERS, RUNTIME_PAR
 
 #: how often (wall time, s) the recording checks for messages that have waited long enough
 BAG_CHECK_PERIOD_S = 0.25
-#: inputs and predictions reach the disk within ~1 s (the writer's default wait); /diagnostics
-#: may wait 10 s, so an idle node (only /diagnostics, at 1 Hz) writes one chunk per 10 s
-DIAGNOSTICS_FLUSH_PERIOD_S = 10.0
 #: rcl's errors (malformed --ros-args, invalid names, bad QoS override values). Their class
 #: (``RCLError``) has no public name in rclpy (only the private
 #: ``rclpy.impl.implementation_singleton``); it subclasses RuntimeError, which is caught.
@@ -74,7 +76,7 @@ def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
     return d
 
 
-class PredictorNode(LifecycleNodeMixin, Node):
+class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
     """rclpy lifecycle node around :class:`PredictorEngine` (see the module docstring).
 
     Lifecycle (``lifecycle_msgs`` services ``<node>/change_state``, ``<node>/get_state``):
@@ -359,68 +361,6 @@ class PredictorNode(LifecycleNodeMixin, Node):
         return load_table(self.p, track, vehicle, log=log.info, warn=log.warning,
                           progress=self._progress('the harmonic table'))
 
-    def _open_bag(self):
-        """Open the recording; the outputs are added now, each input at its first message.
-
-        As rosbag2 records, each topic stores the QoS its publishers offer as the ROS graph
-        reports them (``history: unknown``, ``depth: 0``, infinite durations for a default
-        publisher) and their type hash (``RIHS01_...``):
-
-        * outputs (``contact_force``, ``rail_displacement``, ``/diagnostics``; with a train
-          also every ``wheelset_<j>/contact_force`` and ``wheelset_<j>/rail_displacement``;
-          with ``invert.enabled`` ``invert/slab_forces`` and ``invert/total_force``):
-          this node's
-          own publishers, added at open (the graph lists a local publisher at once; should it
-          not, the graph's form of the QoS the node publishes with,
-          ``as_offered(OUTPUT_QOS)`` of :mod:`fst_ros.msgs.topics`);
-        * inputs: every publisher of the topic's type the graph lists when the first message
-          is recorded (:meth:`_add_input_topic`), so an input that never delivers a message
-          is not in the bag.  If the graph does not list any publisher yet at that first
-          message, the topic gets the node's own subscription QoS instead (the only profile
-          known to be compatible with the unseen publisher, overrides applied) and a warning
-          is logged.
-
-        The type hash is the publishers' (the first valid one), else that of the installed
-        type description (:func:`fst_ros.bag.type_description_hash`).
-        """
-        from fst_ros.bag import BagWriter
-        self.bag = BagWriter(self.p['record_bag'])
-        self._bag_inputs = set()                  # input topics added to the bag so far
-        outputs = ['force', 'displacement', 'diagnostics']
-        outputs += [key for key in self.topics if key.startswith(('wheelset_', 'invert/'))]
-        for key in outputs:
-            topic = self.topics[key]
-            profiles, type_hash = self._offered(topic, own=True)
-            self.bag.add_topic(self.resolve_topic_name(topic.name), topic.type,
-                               profiles or as_offered(topics.OUTPUT_QOS), type_hash,
-                               flush_period_s=(DIAGNOSTICS_FLUSH_PERIOD_S
-                                               if key == 'diagnostics' else None))
-        self.get_logger().info(f'recording to {self.p["record_bag"]}')
-
-    def _offered(self, topic, own=False):
-        """(QoS profiles, type hash) of the publishers of ``topic`` (a :class:`Topic`) that
-        the graph lists now (only this node's if ``own``); the hash falls back to the
-        installed type description's."""
-        from fst_ros.bag import type_description_hash
-        me = (self.get_name(), self.get_namespace())
-        infos = [i for i in self.get_publishers_info_by_topic(topic.name)
-                 if i.topic_type == topic.type
-                 and (not own or (i.node_name, i.node_namespace) == me)]
-        hashes = [str(i.topic_type_hash) for i in infos]
-        type_hash = next((h for h in hashes if h.startswith('RIHS01_')),
-                         type_description_hash(topic.type))
-        return [i.qos_profile for i in infos], type_hash
-
-    def _add_input_topic(self, key, name):
-        """Add input topic ``key`` (resolved ``name``) to the bag before its first message."""
-        profiles, type_hash = self._offered(TOPICS[key])
-        if not profiles:
-            profiles = self.input_qos[key]
-            self.get_logger().warning(f'recording {name}: the graph lists no publisher yet; '
-                                      'storing the subscription QoS as its offered QoS')
-        self.bag.add_topic(name, TOPICS[key].type, profiles, type_hash)
-        self._bag_inputs.add(key)
-
     def _on_set_parameters(self, params):
         """Validate a run-time change: the monitoring thresholds (RUNTIME_PARAMETERS) are
         range-checked as at start-up (rclpy checks the descriptors' ranges and read_only
@@ -474,14 +414,6 @@ class PredictorNode(LifecycleNodeMixin, Node):
     # -- callbacks: convert, call the engine, publish -------------------------------------
     def _now(self):
         return self.get_clock().now().nanoseconds
-
-    def _record(self, key, data, log_time, publish_time=None):
-        if self.bag is None or log_time == 0:     # sim time before the first /clock: drop
-            return
-        name = self.resolve_topic_name(self.topics[key].name)
-        if self.topics[key].direction == 'in' and key not in self._bag_inputs:
-            self._add_input_topic(key, name)
-        self.bag.write(name, data, log_time, publish_time if publish_time else log_time)
 
     def _on_speed(self, raw, info):
         self._on_input('speed', raw, info)
