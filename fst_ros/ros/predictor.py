@@ -29,7 +29,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.exceptions import NameValidationException, ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverridingOptions
@@ -42,6 +42,7 @@ from fst_ros.bag import BagError
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.invert import check_invert, load_invert
 from fst_ros.predict.roughness import check_profiles, load_roughness
+from fst_ros.ros.executor import TransitionsInAThreadExecutor
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
 from fst_ros.ros.recording import RecordingMixin
 from fst_ros.predict.engine import WARN
@@ -94,8 +95,9 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
     reason; with ``start`` (the default) and the ``autostart`` parameter true the
     constructor configures and activates at once and raises that reason instead.
     ``main`` (the ``predictor`` executable) builds the node with ``start=False`` and runs the
-    autostart transitions inside a multi-threaded executor, so that the parameter services and
-    /diagnostics answer while the tables are built.
+    autostart transitions in the worker thread of a
+    :class:`~fst_ros.ros.executor.TransitionsInAThreadExecutor`, so that the parameter
+    services and /diagnostics answer while the tables are built.
 
     Threads: the transitions run in their own callback group; the input callbacks, the
     timers and the parameter callbacks share the default (mutually exclusive) group; a lock
@@ -512,9 +514,9 @@ def main(args=None):
     node = executor = None
     try:
         node = PredictorNode(start=False)
-        # two threads: the transitions (table build) in one, parameter services, timers and
-        # inputs in the other
-        executor = MultiThreadedExecutor(num_threads=2)
+        # the transitions (the table build) in a worker thread; the parameter services,
+        # timers and inputs in this one, in the single-threaded executor's order
+        executor = TransitionsInAThreadExecutor(node._transitions)
         executor.add_node(node)
         failed = []                          # the autostart's exception, raised here
         if node.autostart:
@@ -524,7 +526,10 @@ def main(args=None):
                     node.start()
                 except Exception as exc:     # noqa: BLE001 - re-raised in the main thread
                     failed.append(exc)
-            timer = node.create_timer(0.0, autostart, callback_group=node._transitions)
+            # on the steady clock: under use_sim_time the ROS clock stands still until the
+            # first /clock, and a player waits for the inputs' subscriptions before sending it
+            timer = node.create_timer(0.0, autostart, callback_group=node._transitions,
+                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
         while rclpy.ok() and not node.finalized and not failed:
             executor.spin_once(timeout_sec=0.2)
         if failed:

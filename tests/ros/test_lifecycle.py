@@ -17,20 +17,26 @@ OK, WARN, ERROR = b'\x00', b'\x01', b'\x02'
 
 
 class NodeSpinner:
-    """The predictor node in its own MultiThreadedExecutor (as ``main`` runs it), so that a
-    transition blocking one thread leaves the parameter services and timers the other."""
+    """The predictor node in its own executor, as ``main`` runs it: the transitions in a
+    worker thread, so that a blocking configure leaves the parameter services and timers."""
 
     def __init__(self, ros, node):
-        from rclpy.executors import MultiThreadedExecutor
+        from fst_ros.ros.executor import TransitionsInAThreadExecutor
         self.node = node
-        self.executor = MultiThreadedExecutor(num_threads=2, context=ros.ctx)
+        self.executor = TransitionsInAThreadExecutor(node._transitions, context=ros.ctx)
         self.executor.add_node(node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
+    def _spin(self):
+        while not self.stop.is_set() and self.node.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
     def close(self):
-        self.executor.shutdown()
+        self.stop.set()
         self.thread.join(timeout=5)
+        self.executor.shutdown()
         self.node.destroy_node()
 
 
