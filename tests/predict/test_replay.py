@@ -93,7 +93,7 @@ def test_faulty_bag_gives_diagnostics_not_a_crash(tmp_path, small_table_file):
     for msg in decode(reader.messages(['/diagnostics'])):
         levels |= {(st.name, st.level) for st in msg.msg.status}
     assert ('/fst_predictor: inputs', b'\x01') in levels
-    assert ('/fst_predictor: inputs', b'\x02') in levels        # stale during the gap: ERROR, not STALE
+    assert ('/fst_predictor: inputs', b'\x02') in levels        # stale gap: ERROR, not STALE
     assert ('/fst_predictor: prediction', b'\x02') in levels     # the absurd speed
 
 
