@@ -176,6 +176,8 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
             with self._lock:
                 self._subscribe()
                 self._active = True
+                if self._diag_timer is not None:      # the first window: one full period
+                    self._diag_timer.reset()
         except CONFIGURE_ERRORS as exc:
             self._unsubscribe()
             return self._failed('activate', exc)
