@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -37,6 +37,7 @@ from fst_ros.msgs.topics import TRACK_FRAME
 from fst_ros.predict.monitor import ACCEPT, BAD, OLD, REANCHOR, InputMonitor
 from fst_ros.predict.results import Output, Wheelsets
 from fst_ros.predict.roughness import parts_text
+from fst_ros.predict.statuses import performance_status, table_status
 from fst_ros.track.layout import TrackLayout
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
 from fst_ros.vehicle.train_online import TrainOnlineSolver
@@ -44,6 +45,9 @@ from fst_ros.vehicle.train_table import TrainTable
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 NS = 1_000_000_000
+#: status name prefix of the node under its default name and namespace (diagnostic_updater's
+#: ``use_fqn`` form: ``<fully qualified node name>: <task>``); the replay uses it too
+DEFAULT_STATUS_PREFIX = '/fst_predictor'
 
 
 @dataclass
@@ -82,8 +86,12 @@ def engine_config(params):
 class PredictorEngine:
     """Turns speed and position samples into predictions; keeps the diagnostics."""
 
-    def __init__(self, table, config=None, table_path='', roughness=None, invert=None):
+    def __init__(self, table, config=None, table_path='', roughness=None, invert=None,
+                 status_prefix=DEFAULT_STATUS_PREFIX):
         self.table = table
+        #: statuses are named ``<status_prefix>: <task>`` (the node passes its fully
+        #: qualified name, as diagnostic_updater with use_fqn does)
+        self.status_prefix = status_prefix
         self.table_path = str(table_path)
         self.config = config or EngineConfig()
         self.train = isinstance(table, TrainTable)
@@ -127,6 +135,32 @@ class PredictorEngine:
         #: rail roughness (fst_ros.predict.roughness.Roughness), None = not configured
         self.roughness = roughness
         self.invert = invert        #: the invert (fst_ros.predict.invert.Invert) or None
+
+    def set_thresholds(self, *, stale_timeout_s=None, max_position_jump_m=None,
+                       quasi_steady_tol=None):
+        """Change the monitoring thresholds at run time; the next message uses them.
+
+        Parameters
+        ----------
+        stale_timeout_s : float, optional
+            Input age (s) above which an input is stale; also the out-of-order tolerance of the
+            stamp checks and the clock-jump threshold.
+        max_position_jump_m : float, optional
+            abs(dx - v dt) (m) above which a position step counts as a jump.
+        quasi_steady_tol : float, optional
+            Estimated quasi-steady error (fraction of the static load) above which a
+            prediction is flagged; 0 = no check.
+        """
+        if stale_timeout_s is not None:
+            self.config.stale_timeout_s = float(stale_timeout_s)
+            for mon in (self.speed_in, self.position_in):
+                mon.tolerance = int(float(stale_timeout_s) * NS)
+        if max_position_jump_m is not None:
+            self.config.max_position_jump_m = float(max_position_jump_m)
+        if quasi_steady_tol is not None:
+            tol = float(quasi_steady_tol) or math.inf
+            self.config.solver = replace(self.config.solver, quasi_steady_tol=tol)
+            self.solver.config = replace(self.solver.config, quasi_steady_tol=tol)
 
     # -- inputs ---------------------------------------------------------------------------
     def _frame_ok(self, monitor, stamp, frame, recv):
@@ -501,17 +535,22 @@ class PredictorEngine:
         self.latencies.append(seconds)
 
     def diagnostics(self, now):
-        """Statuses (name, level, message, [(key, value), ...]) for /diagnostics at now (ns)."""
+        """Statuses (name, level, message, [(key, value), ...]) for /diagnostics at now (ns).
+
+        Names are ``<status_prefix>: <task>``, tasks ``inputs``, ``prediction``,
+        ``wheelset <j>`` (trains), ``table``, ``performance``, ``roughness``, ``invert``.
+        """
         statuses = [self._input_status(now), self._prediction_status()]
         if self.train:
             statuses += [self._wheelset_status(j) for j in range(self.model.n_wheelsets)]
             for counts in self.ws_window.values():
                 counts[:] = 0
-        statuses += [self._table_status(), self._performance_status()]
+        statuses += [table_status(self), performance_status(self)]
         if self.roughness is not None:
             statuses.append(self.roughness.status(self.weight, self.last_output))
         if self.invert is not None:
             statuses.append(self.invert.status())
+        statuses = [(f'{self.status_prefix}: {task}', *rest) for task, *rest in statuses]
         self.speed_in.new_window(now)
         self.position_in.new_window(now)
         self.window = dict.fromkeys(self.totals, 0)
@@ -528,8 +567,10 @@ class PredictorEngine:
                 problems.append(f'no {mon.name} received yet')
                 level = max(level, WARN)
             elif mon.age(now) > self.config.stale_timeout_s:
+                # ERROR, not STALE: for diagnostic tools STALE means "the publisher of
+                # this status is gone", while this node is alive and reports it
                 problems.append(f'{mon.name} stale ({mon.age(now):.2f} s)')
-                level = max(level, STALE)
+                level = max(level, ERROR)
             for key, text in (
                     ('wrong_frame', f'{mon.name} message(s) in frame {mon.last_wrong_frame!r} '
                                     f'(expected {self.config.track_frame!r}) rejected'),
@@ -583,7 +624,7 @@ class PredictorEngine:
                    ('positions_held', str(len(self.held))),
                    ('reorder_wait_p99_ms', f'{np.percentile(self.reorder_waits, 99) / 1e6:.1f}'
                     if self.reorder_waits else 'n/a')]
-        return ('fst_ros predictor: inputs', level, '; '.join(problems) or 'inputs OK', values)
+        return ('inputs', level, '; '.join(problems) or 'inputs OK', values)
 
     def _prediction_status(self):
         out, w = self.last_output, self.window
@@ -633,7 +674,7 @@ class PredictorEngine:
             values += [('mixed_joints', str(self.totals['mixed_joints'])),
                        ('wheelsets', str(self.model.n_wheelsets)),
                        ('reference_section', ref or 'none')]
-        return ('fst_ros predictor: prediction', level, '; '.join(notes) or 'prediction OK',
+        return ('prediction', level, '; '.join(notes) or 'prediction OK',
                 values)
 
     def _wheelset_status(self, j):
@@ -659,34 +700,5 @@ class PredictorEngine:
                        ('section', ws.sections[j] or 'none (not floating slab)')]
         values += [(k, str(int(self.ws_totals[k][j]))) for k in ('loss_of_contact',
                                                                  'off_slab')]
-        return (f'fst_ros predictor: wheelset {j + 1}', level,
+        return (f'wheelset {j + 1}', level,
                 '; '.join(notes) or 'wheelset OK', values)
-
-    def _table_status(self):
-        if getattr(self, '_table_status_cache', None) is None:   # static: build it once
-            self._table_status_cache = self._build_table_status()
-        return self._table_status_cache
-
-    def _build_table_status(self):
-        t = self.table
-        values = [('digest', t.digest()), ('path', self.table_path), ('S', str(t.S)),
-                  ('speeds', str(t.speeds.size)),
-                  ('max_speed_kmh', f'{t.max_speed * 3.6:.2f}'),
-                  ('truncation_error_W', f'{t.truncation_errors.max():.2e}'),
-                  ('interpolation_error_W', f'{t.interpolation_error:.2e}'),
-                  ('track_digest', t.track.digest()), ('vehicle_digest', t.vehicle.digest())]
-        if self.train:
-            values += [('kind', 'train'), ('wheelsets', str(t.n_wheelsets)),
-                       ('offsets_m', ' '.join(f'{d:g}' for d in t.model.offsets))]
-        return ('fst_ros predictor: table', OK, t.describe(), values)
-
-    def _performance_status(self):
-        st = self.solver.state
-        if self.latencies:
-            lat = np.array(self.latencies)
-            med, p99 = f'{np.median(lat) * 1e6:.1f}', f'{np.percentile(lat, 99) * 1e6:.1f}'
-        else:                                   # offline replay: nothing measured
-            med = p99 = 'n/a'
-        values = [('latency_median_us', med), ('latency_p99_us', p99),
-                  ('solves', str(st.n_solves)), ('factorisations', str(st.n_factorisations))]
-        return ('fst_ros predictor: performance', OK, 'solve latency', values)
