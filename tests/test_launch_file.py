@@ -12,9 +12,6 @@ from fst_ros.predict.parameters import node_parameters
 
 REPO = Path(__file__).resolve().parents[1]
 LAUNCH = REPO / 'launch' / 'predictor.launch.xml'
-#: parameters the node gets from other branches of issue 24 (the lifecycle node's autostart,
-#: the diagnostics' hardware_id): to drop once node_parameters() lists them
-PENDING = {'autostart': bool, 'hardware_id': str}
 #: parameters every rclpy node has
 BUILTIN = {'use_sim_time': bool}
 
@@ -22,7 +19,7 @@ BUILTIN = {'use_sim_time': bool}
 def known_parameters():
     """{name: type} of every parameter the node accepts."""
     known = {r.name: type(r.default) for r in node_parameters()}
-    return {**PENDING, **BUILTIN, **known}
+    return {**BUILTIN, **known}
 
 
 def _package_name():

@@ -23,7 +23,8 @@ class RecordingMixin:
 
         * outputs (``contact_force``, ``rail_displacement``, ``/diagnostics``; with a train
           also every ``wheelset_<j>/contact_force`` and ``wheelset_<j>/rail_displacement``;
-          with ``invert.enabled`` ``invert/slab_forces`` and ``invert/total_force``):
+          with ``invert.enabled`` ``invert/slab_forces``, ``invert/total_force`` and
+          ``invert/slab_forces_relative``):
           this node's
           own publishers, added at open (the graph lists a local publisher at once; should it
           not, the graph's form of the QoS the node publishes with,

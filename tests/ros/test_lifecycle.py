@@ -154,6 +154,46 @@ def test_lifecycle_transitions_over_the_services(ros, small_table_file, tmp_path
         spinner.close()
 
 
+def test_positions_held_at_deactivate_and_destroy_are_answered(ros, small_table_file,
+                                                              tmp_path):
+    """A position waiting for its speed (reorder_timeout_s) when the node is deactivated is
+    published before the outputs go inactive; one held at destroy is still recorded."""
+    from fst_ros.bag import BagReader
+    from fst_ros.ros.predictor import PredictorNode
+    bag = tmp_path / 'rec'
+    node = PredictorNode(context=ros.ctx, parameter_overrides=[
+        Parameter('table_file', value=str(small_table_file)),
+        Parameter('reorder_timeout_s', value=10.0), Parameter('record_bag', value=str(bag)),
+        Parameter('input_reliability', value='reliable')])
+    spinner = NodeSpinner(ros, node)
+    try:
+        forces = ros.collect(WrenchStamped, 'contact_force')
+        ps = ros.client.create_publisher(TwistStamped, 'speed', 10)
+        pp = ros.client.create_publisher(PointStamped, 'position', 10)
+        assert ros.wait_for(lambda: ps.get_subscription_count() and pp.get_subscription_count()
+                            and ros.client.count_publishers('contact_force'))
+        time.sleep(0.3)
+        (t0, v, x0), (t1, _, x1), (t2, _, x2) = _run(n=3)
+        ps.publish(_speed(t0, v))
+        time.sleep(0.05)
+        pp.publish(_position(t1, x1))          # no speed at or after t1 comes: held
+        assert ros.wait_for(lambda: node.engine is not None and len(node.engine.held) == 1)
+        time.sleep(0.3)
+        assert forces == []
+        assert _transition(ros, 'deactivate')
+        assert ros.wait_for(lambda: len(forces) == 1)
+        assert forces[0].header.stamp.sec * 10 ** 9 + forces[0].header.stamp.nanosec == t1
+        assert _transition(ros, 'activate')
+        assert ros.wait_for(lambda: pp.get_subscription_count())
+        time.sleep(0.3)
+        pp.publish(_position(t2, x2))
+        assert ros.wait_for(lambda: len(node.engine.held) == 1)
+    finally:
+        spinner.close()                        # destroy_node: the held one is recorded
+    stamps = [m.log_time_ns for m in BagReader(bag).messages(['/contact_force'])]
+    assert len(stamps) == 2
+
+
 def test_qos_overrides_set_the_input_subscriptions(ros, small_table_file):
     """qos_overrides.<topic>.subscription.reliability wins over input_reliability (the alias
     that sets every input); the subscriptions in the graph have it; read-only parameters."""
