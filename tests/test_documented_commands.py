@@ -283,6 +283,12 @@ SIM_NODE = (f'ros2 run fst_ros predictor --ros-args -p use_sim_time:=true -p '
             f'layout_file:={SHARE}/bags/tracks/underground_run.yaml')
 BAG_PLAY = f'ros2 bag play --clock {SHARE}/bags/underground_run'
 TOPIC_ECHO = 'ros2 topic echo /contact_force'
+#: docs/launch.md's launch lines (besides the README's LAUNCH)
+LAUNCH_LINES = ('ros2 launch fst_ros predictor.launch.xml',
+                'ros2 launch fst_ros predictor.launch.xml namespace:=train1 use_sim_time:=true',
+                'ros2 launch fst_ros predictor.launch.xml params_file:=/path/to/my_predictor.yaml '
+                'record_bag:=run1',
+                'ros2 launch fst_ros predictor.launch.xml use_sim_time:=true')
 PRECOMPUTE_TRAIN = ('fst-precompute --train [FILE] [--out FILE] [--max-kmh 120] [--S auto] '
                     '[--tol 1e-4]')
 
@@ -296,9 +302,10 @@ REGISTRY = {
                         'that .ci/run runs it'),
     # README, ROS 2 quick start
     PARAMS_NODE: Run(('test_ros2_run_with_the_installed_params_file',)),
-    LAUNCH: NotRun('test_ros2_launch_line_names_the_installed_launch_file',
-                   'ros2 launch (the launch package) is not installable here; the check: the '
-                   'launch file is installed and declares every argument the line gives'),
+    **{line: NotRun('test_ros2_launch_line_names_the_installed_launch_file',
+                    'ros2 launch (the launch package) is not installable here; the check: the '
+                    'launch file is installed and declares every argument the line gives')
+       for line in (LAUNCH, *LAUNCH_LINES)},
     SIM_NODE: Run(('test_live_node_fed_by_the_rate_replay',)),
     BAG_PLAY: NotRun('test_live_node_fed_by_the_rate_replay',
                      'ros2 bag (rosbag2) is not installable here; its faithful equivalent, '
@@ -903,20 +910,22 @@ def test_ros2_run_with_the_installed_params_file(default_table, workspace, ament
 
 
 def test_ros2_launch_line_names_the_installed_launch_file():
-    """`ros2 launch fst_ros predictor.launch.xml name:=value`: setup.py installs launch/*.xml to
-    share/fst_ros/launch, and the file declares every argument the line gives."""
+    """Every documented `ros2 launch fst_ros predictor.launch.xml name:=value` line: setup.py
+    installs launch/*.xml to share/fst_ros/launch, and the file declares every argument the
+    line gives."""
     import xml.etree.ElementTree as ET
-    words = doc(LAUNCH).argv
-    assert words[:3] == ['ros2', 'launch', 'fst_ros']
-    path = REPO / 'launch' / words[3]
-    if not path.is_file():
-        pytest.skip(f'{path.relative_to(REPO)} is not in this branch yet')
     setup = (REPO / 'setup.py').read_text()
     assert "'launch'" in setup and 'launch/*' in setup, 'setup.py does not install launch/'
-    declared = {a.get('name') for a in ET.parse(path).getroot().iter('arg')}
-    given = [w.split(':=', 1)[0] for w in words[4:]]
-    assert given and set(given) <= declared, (given, declared)
-    assert {'params_file', 'namespace', 'use_sim_time', 'record_bag', 'autostart'} <= declared
+    lines = [c for c in documented() if c.startswith('ros2 launch')]
+    assert set(lines) == {LAUNCH, *LAUNCH_LINES}
+    for line in lines:
+        words = doc(line).argv
+        assert words[:3] == ['ros2', 'launch', 'fst_ros']
+        path = REPO / 'launch' / words[3]
+        declared = {a.get('name') for a in ET.parse(path).getroot().iter('arg')}
+        given = [w.split(':=', 1)[0] for w in words[4:]]
+        assert set(given) <= declared, (line, given, declared)
+        assert {'params_file', 'namespace', 'use_sim_time', 'record_bag', 'autostart'} <= declared
 
 
 def test_node_interrupted_while_building_its_table_exits_0(workdir, ament_prefix, procs,
