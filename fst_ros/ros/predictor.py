@@ -23,8 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
@@ -42,6 +41,7 @@ from fst_ros.bag import BagError
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.invert import check_invert, load_invert
 from fst_ros.predict.roughness import check_profiles, load_roughness
+from fst_ros.ros.descriptors import descriptor, one_line, print_help
 from fst_ros.ros.executor import TransitionsInAThreadExecutor
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
 from fst_ros.ros.recording import RecordingMixin
@@ -62,19 +62,8 @@ CONFIGURE_ERRORS = (ParameterError, BagError, ParameterException, NameValidation
                     InvalidQosOverridesError, ValueError, RuntimeError)
 
 
-def _descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
-    """ParameterDescriptor: description with the unit, choices in additional_constraints,
-    the numeric range as integer_range or floating_point_range."""
-    text = f'{desc} [{unit}]' if unit and unit != '-' else desc
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if choices:
-        d.additional_constraints = f'one of: {", ".join(choices)}'
-    if lower is not None and isinstance(lower, int) and isinstance(upper, int):
-        d.integer_range = [IntegerRange(from_value=lower, to_value=upper, step=1)]
-    elif lower is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(lower),
-                                                     to_value=float(upper), step=0.0)]
-    return d
+class StartCancelled(Exception):
+    """Configure was cancelled: the context shut down while the tables were being built."""
 
 
 class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
@@ -156,7 +145,7 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
     def _failed(self, what, exc):
         self.configure_error = exc
         if not self.autostart:           # autostart: start() raises it (one line, exit 2)
-            self.get_logger().error(f'{what} failed: {_one_line(exc)}')
+            self.get_logger().error(f'{what} failed: {one_line(exc)}')
         return TransitionCallbackReturn.FAILURE
 
     def on_configure(self, state):
@@ -165,6 +154,9 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
         self.configure_error = None
         try:
             self._configure()
+        except StartCancelled:
+            self._cleanup()
+            return TransitionCallbackReturn.FAILURE
         except CONFIGURE_ERRORS as exc:
             self._cleanup()
             return self._failed('configure', exc)
@@ -219,8 +211,8 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
                                              self._publish_diagnostics)
         self.table, self.table_path = self._load_table(track, vehicle)
         self.roughness = load_roughness(self.p, config.layout, self.table,
-                                        log=self.get_logger().info)
-        self.invert = load_invert(self.p, self.table, live=True, log=self.get_logger().info,
+                                        log=self._log('info'))
+        self.invert = load_invert(self.p, self.table, live=True, log=self._log('info'),
                                   progress=self._progress('the invert table'))
         engine = PredictorEngine(self.table, config, table_path=self.table_path,
                                  roughness=self.roughness, invert=self.invert,
@@ -343,12 +335,12 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
         values = validate_parameters(self._requested(), input_topics=inputs)
         for row in node_parameters():
             self._redeclare(row.name, values[row.name],
-                            _descriptor(row.description, row.unit, row.lower, row.upper,
+                            descriptor(row.description, row.unit, row.lower, row.upper,
                                         row.choices, read_only=row.read_only))
         track, vehicle = physical(values)
         for name, value, unit, doc in physical_parameters(track, vehicle):
             bounds = physical_bounds(name) or (None, None)
-            self._redeclare(name, value, _descriptor(doc, unit, *bounds))
+            self._redeclare(name, value, descriptor(doc, unit, *bounds))
         for name in self.list_parameters(['qos_overrides'], 0).names:
             # declared again, read-only, by rclpy's QoSOverridingOptions at activate
             if not self.describe_parameter(name).read_only:
@@ -361,15 +353,31 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
         log, state = self.get_logger(), {'t': 0.0}
 
         def progress(done, total):
+            self._still_starting()
             self._starting = [what, int(done), int(total)]
             if time.monotonic() - state['t'] > 2.0 or done == total:
                 state['t'] = time.monotonic()
                 log.info(f'building {what}: {done}/{total} speeds')
         return progress
 
+    def _still_starting(self):
+        """Raise :class:`StartCancelled` once the context is shut down (SIGINT/SIGTERM while
+        configure builds a table in the transitions' thread): the build stops at its next
+        progress report instead of running on, and logging, after the node is gone."""
+        if not self.context.ok():
+            raise StartCancelled('the node is shutting down')
+
+    def _log(self, level):
+        """A log function of the node's logger that cancels a start-up after shutdown."""
+        emit = getattr(self.get_logger(), level)
+
+        def log(text):
+            self._still_starting()
+            emit(text)
+        return log
+
     def _load_table(self, track, vehicle):
-        log = self.get_logger()
-        return load_table(self.p, track, vehicle, log=log.info, warn=log.warning,
+        return load_table(self.p, track, vehicle, log=self._log('info'), warn=self._log('warning'),
                           progress=self._progress('the harmonic table'))
 
     def _on_set_parameters(self, params):
@@ -537,12 +545,12 @@ def main(args=None):
     if args is None:
         args = sys.argv
     if any(a in ('-h', '--help') for a in args[1:]):
-        _print_help()
+        print_help(__doc__)
         return 0
     try:
         rclpy.init(args=args)
     except RCLError as exc:                  # malformed --ros-args
-        print(f'predictor: {_one_line(exc)}', file=sys.stderr)
+        print(f'predictor: {one_line(exc)}', file=sys.stderr)
         return 2
     node = executor = None
     try:
@@ -573,7 +581,7 @@ def main(args=None):
             InvalidQosOverridesError, RCLError) as exc:
         if not rclpy.ok():                   # SIGINT/SIGTERM shut the context down mid-start
             return 0
-        print(f'predictor: {_one_line(exc)}', file=sys.stderr)
+        print(f'predictor: {one_line(exc)}', file=sys.stderr)
         return 2
     finally:
         if executor is not None:
@@ -582,29 +590,6 @@ def main(args=None):
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
-
-
-def _one_line(exc):
-    """The first line of an exception's message (rcl errors carry a backtrace after it)."""
-    text = str(exc).strip() or type(exc).__name__
-    return text.splitlines()[0]
-
-
-def _print_help():
-    print('usage: ros2 run fst_ros predictor [--ros-args -p name:=value ...'
-          ' --params-file FILE -r topic:=new_topic]\n')
-    print(__doc__.strip().split('\n\n')[0])
-    print('\nparameters (see msg_docs/parameters.md):')
-    for row in node_parameters():
-        unit = f' [{row.unit}]' if row.unit and row.unit != '-' else ''
-        print(f'  {row.name} (default {row.default!r}){unit}: {row.description}')
-    print('  track.* / vehicle.* (train.* with train_file): physical parameters '
-          '(config/*_reference.yaml)')
-    print('\ntopics: ' + ', '.join(f'{t.name} ({t.type}, {t.direction})' for t in TOPICS.values()))
-    print('with train_file, for every wheelset j: ' + ', '.join(
-        f'{t.name} ({t.type}, {t.direction})' for t in topics.WHEELSET_TOPICS.values()))
-    print('with invert.enabled: ' + ', '.join(
-        f'{t.name} ({t.type}, {t.direction})' for t in topics.INVERT_TOPICS.values()))
 
 
 if __name__ == '__main__':
