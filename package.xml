@@ -23,8 +23,22 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- Two runtime dependencies have no rosdep key, so `rosdep install` cannot install them:
+       mcap==1.6.0 and threadpoolctl==3.8.0 (the pins of requirements/top.txt). Install them
+       into the Python that runs the node, for example into the user's site-packages:
+         PIP_USER=1 PIP_BREAK_SYSTEM_PACKAGES=1 python3 -m pip install mcap==1.6.0 threadpoolctl==3.8.0
+       (Ubuntu 24.04's pip refuses any install outside a venv unless told to break system
+       packages, PEP 668; a user install leaves /usr untouched). docs/dependencies.md also
+       shows a venv that sees the system packages. zstandard comes with mcap; distributed and
+       dask are the optional extra fst_ros[dask] (fst_ros.compute only). -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <!-- No rosdep key either for the independent bag readers the tests check against, nor for
+       pytest-xdist (scripts/run_tests.sh runs its first phase in parallel):
+         PIP_USER=1 PIP_BREAK_SYSTEM_PACKAGES=1 python3 -m pip install rosbags==0.11.9 mcap-ros2-support==0.6.0 pytest-xdist==3.8.0 -->
 
   <export>
     <build_type>ament_python</build_type>

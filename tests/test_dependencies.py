@@ -13,6 +13,7 @@ requirements/top.txt, so that a rosdep user is told what to pip-install.
 from __future__ import annotations
 
 import ast
+import functools
 import re
 import sys
 import tomllib
@@ -73,14 +74,19 @@ def _declared(*tags):
     return {e.text.strip() for tag in tags for e in root.findall(tag)}
 
 
-def _top_level_imports(root, local=(), msg_types=True):
+@functools.lru_cache(maxsize=None)
+def _parsed(path):
+    """The module's ``ast`` (each file parsed once per session)."""
+    return ast.parse(path.read_text(), str(path))
+
+
+@functools.lru_cache(maxsize=None)
+def _top_level_imports(root, local=frozenset(), msg_types=True):
     """{top-level name: sorted files} of the absolute imports (and, with ``msg_types``, the
     ``pkg/msg/Type`` names) under root; ``local``: root's own modules imported as top-level."""
-    local = set(local)
     found = {}
     for path in sorted(root.rglob('*.py')):
-        tree = ast.parse(path.read_text(), str(path))
-        for node in ast.walk(tree):
+        for node in ast.walk(_parsed(path)):
             if isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom) and node.level == 0:
@@ -131,7 +137,7 @@ def test_every_runtime_import_is_an_exec_depend_or_a_stated_exception():
 def test_every_test_import_is_an_exec_or_test_depend_or_a_stated_exception():
     tests = REPO / 'tests'
     # (the tests' msg type strings include made-up types for bad input: imports only)
-    imports = _top_level_imports(tests, local={p.stem for p in tests.rglob('*.py')},
+    imports = _top_level_imports(tests, local=frozenset(p.stem for p in tests.rglob('*.py')),
                                  msg_types=False)
     assert 'pytest' in imports, 'the import walk found nothing'
     problems = _problems(imports, _declared('exec_depend', 'depend', 'test_depend'),
@@ -169,3 +175,4 @@ def test_each_exception_is_pinned_and_stated_for_rosdep_users(name):
         assert pin in docs, f'docs/dependencies.md must say: pip install {pin}'
     else:
         assert dist in comments and dist in docs
+
