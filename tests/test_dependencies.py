@@ -176,3 +176,64 @@ def test_each_exception_is_pinned_and_stated_for_rosdep_users(name):
     else:
         assert dist in comments and dist in docs
 
+
+#: numpy names that numpy 2 added (absent from Ubuntu Noble's numpy 1.26.4, which a sourced
+#: /opt/ros/jazzy runs with): dir(numpy) of 2.4.6 minus that of 1.26.4, public names only
+NUMPY2_ONLY = {'acos', 'acosh', 'asin', 'asinh', 'astype', 'atan', 'atan2', 'atanh',
+               'bitwise_count', 'bitwise_invert', 'bitwise_left_shift', 'bitwise_right_shift',
+               'bool', 'concat', 'cumulative_prod', 'cumulative_sum', 'isdtype', 'long',
+               'matrix_transpose', 'matvec', 'permute_dims', 'pow', 'strings', 'trapezoid',
+               'ulong', 'unique_all', 'unique_counts', 'unique_inverse', 'unique_values',
+               'unstack', 'vecdot', 'vecmat'}
+NUMPY2_ONLY_LINALG = {'cross', 'diagonal', 'matmul', 'matrix_norm', 'matrix_transpose', 'outer',
+                      'svdvals', 'tensordot', 'trace', 'vecdot', 'vector_norm'}
+
+
+def _numpy2_only_uses(tree):
+    """(line, name) of every use of a numpy-2-only name in a module's ``ast`` (``np.X``,
+    ``numpy.X``, ``np.linalg.X``, ``from numpy import X``)."""
+    aliases, linalg = {'numpy'}, set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name == 'numpy':
+                    aliases.add(a.asname or 'numpy')
+                elif a.name == 'numpy.linalg' and a.asname:
+                    linalg.add(a.asname)
+        elif isinstance(node, ast.ImportFrom) and node.module in ('numpy', 'numpy.linalg'):
+            names = NUMPY2_ONLY if node.module == 'numpy' else NUMPY2_ONLY_LINALG
+            for a in node.names:
+                if a.name == 'linalg':
+                    linalg.add(a.asname or 'linalg')
+                if a.name in names:
+                    yield node.lineno, f'{node.module}.{a.name}'
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Attribute):
+            continue
+        base = node.value
+        if isinstance(base, ast.Name) and base.id in aliases and node.attr in NUMPY2_ONLY:
+            yield node.lineno, f'numpy.{node.attr}'
+        elif node.attr in NUMPY2_ONLY_LINALG and (
+                (isinstance(base, ast.Name) and base.id in linalg)
+                or (isinstance(base, ast.Attribute) and base.attr == 'linalg'
+                    and isinstance(base.value, ast.Name) and base.value.id in aliases)):
+            yield node.lineno, f'numpy.linalg.{node.attr}'
+
+
+def test_no_numpy2_only_names():
+    """numpy 1.26 (Noble) must run the package and the tests: no name that numpy 2 added
+    (``np.trapezoid`` -> ``scipy.integrate.trapezoid``). `make test-noble` runs a smoke set
+    there; this catches the names in code that set does not reach."""
+    uses = [f'{path.relative_to(REPO)}:{line}: {name}'
+            for root in ('fst_ros', 'tests', 'benchmarks', 'scripts')
+            for path in sorted((REPO / root).rglob('*.py'))
+            for line, name in _numpy2_only_uses(_parsed(path))]
+    assert not uses, 'numpy-2-only names (absent from numpy 1.26.4):\n' + '\n'.join(uses)
+
+
+def test_the_numpy2_guard_sees_the_spellings():
+    source = ('import numpy as np\nimport numpy.linalg as la\nfrom numpy import concat\n'
+              'np.trapezoid(y, x); np.linalg.vector_norm(v); la.matrix_norm(m); np.trapz(y)\n')
+    found = sorted(name for _, name in _numpy2_only_uses(ast.parse(source)))
+    assert found == ['numpy.concat', 'numpy.linalg.matrix_norm', 'numpy.linalg.vector_norm',
+                     'numpy.trapezoid']

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.integrate import trapezoid
 
 FIELDS = ('force', 'rail', 'slab', 'z1', 'z2')
 
@@ -115,4 +116,4 @@ def mean_force(result, n_periods=2):
     idx = np.flatnonzero(mask)
     idx = np.append(idx, idx[-1] + 1) if idx[-1] + 1 < len(result.t) else idx
     t, f = result.t[idx], result.force[idx]
-    return float(np.trapezoid(f, t) / (t[-1] - t[0]))
+    return float(trapezoid(f, t) / (t[-1] - t[0]))

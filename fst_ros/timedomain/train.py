@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.integrate import trapezoid
 
 from fst_ros.timedomain import elements
 from fst_ros.timedomain import mesh as fe_mesh
@@ -579,4 +580,4 @@ def train_mean_force(result, n_periods=2):
     if idx[-1] + 1 < len(result.t):
         idx = np.append(idx, idx[-1] + 1)
     t = result.t[idx]
-    return np.trapezoid(result.force[:, idx], t, axis=1) / (t[-1] - t[0])
+    return trapezoid(result.force[:, idx], t, axis=1) / (t[-1] - t[0])

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 from fst_ros.invert import bearing, uniform
 from fst_ros.track import continuous
@@ -145,4 +146,4 @@ def test_direct_fixation_is_the_track_with_a_clamped_slab(track):
     # statics: the rail deflection integrates to 1/k1 (all the load through the pads)
     r = np.linspace(-40, 40, 80001)
     g = uniform.direct_fixation_receptance(track, r)
-    assert np.trapezoid(g.real, r) * track.k1 == pytest.approx(1.0, abs=1e-9)
+    assert trapezoid(g.real, r) * track.k1 == pytest.approx(1.0, abs=1e-9)

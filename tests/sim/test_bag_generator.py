@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 import yaml
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
@@ -235,7 +236,7 @@ def test_underground_run_physics():
     assert np.all(v >= 0)
     distance = x[-20:].mean() - x[:20].mean()
     assert distance == pytest.approx(1500, abs=3)
-    assert np.trapezoid(v, ts) == pytest.approx(distance, rel=0.005)
+    assert trapezoid(v, ts) == pytest.approx(distance, rel=0.005)
     end = ts[-1]
     for still in (ts <= 15.0, ts >= end - 15.0):
         assert still.sum() >= 15 * 20 - 3
