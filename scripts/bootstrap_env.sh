@@ -12,6 +12,10 @@
 #   FST_EXTRAS    optional extras to install as well (comma-separated; known: dask, the
 #                 pins of requirements/lock-dask.txt: builds on a Dask cluster). `make test`
 #                 asks for dask; `make demo` for none. Each extra has a stamp of its own.
+#   FST_PINS      another platform's versions of some packages (known: noble, the pins of
+#                 requirements/noble.txt: Ubuntu 24.04's numpy, scipy, matplotlib, PyYAML):
+#                 the lock's pin of each package named there is replaced by that file's.
+#                 For a second venv (`make test-noble`: FST_VENV=.venv-noble FST_PINS=noble).
 # Installing again is a no-op (no download) unless the lock file, the mode or the package
 # metadata changed: a stamp in the venv records what was installed.
 set -euo pipefail
@@ -21,6 +25,20 @@ py=${PYTHON:-python3}
 from=${FST_ROS_FROM:-auto}
 lock=$repo/requirements/lock.txt
 extras=${FST_EXTRAS:-}
+pins=${FST_PINS:-}
+case "$pins" in
+  ''|noble) ;;
+  *) echo "bootstrap_env: FST_PINS may be noble only (got '$pins')" >&2; exit 2 ;;
+esac
+if [ -n "$pins" ]; then
+  # the lock with the pins of requirements/$pins.txt in place of its own for those packages
+  override=$repo/requirements/$pins.txt
+  lock=$(mktemp "${TMPDIR:-/tmp}/fst_ros_lock_XXXXXX")
+  trap 'rm -f "$lock"' EXIT
+  names=$(sed -n -E 's/^([A-Za-z0-9_.-]+)==.*/\1/p' "$override" | paste -sd'|')
+  { grep -v -i -E "^($names)==" "$repo/requirements/lock.txt"; grep -E '^[^#]' "$override"; } \
+    > "$lock"
+fi
 for extra in ${extras//,/ }; do
   case "$extra" in
     dask) ;;
@@ -46,6 +64,7 @@ fi
 
 stamp_input() {
   echo "mode=$mode"
+  [ -z "$pins" ] || echo "pins=$pins"
   "$py" -c 'import sys; print(sys.version)'
   cat "$lock" "$repo/setup.py" "$repo/setup.cfg" "$repo/package.xml"
 }
@@ -87,7 +106,7 @@ else
   # A sourced ROS 2 install provides rclpy, the message packages and (through its own
   # dependencies) numpy and PyYAML, built together: keep those, install the rest of the lock.
   reqs=$(mktemp)
-  trap 'rm -f "$reqs"' EXIT
+  trap 'rm -f "$reqs"; [ -z "$pins" ] || rm -f "$lock"' EXIT
   grep -v -E '^(ros-|#)' "$lock" > "$reqs.all"
   for mod_pkg in numpy:numpy scipy:scipy yaml:PyYAML; do
     mod=${mod_pkg%%:*}; pkg=${mod_pkg##*:}
@@ -103,4 +122,4 @@ pipq --no-deps --no-build-isolation -e "$repo"
   || { echo "bootstrap_env: the environment does not import; see above" >&2; exit 1; }
 echo "$want" > "$stamp"
 install_extras
-echo "bootstrap_env: ready ($("$vpy" -V), rclpy from $mode)" >&2
+echo "bootstrap_env: ready ($("$vpy" -V), rclpy from $mode${pins:+, $pins pins})" >&2

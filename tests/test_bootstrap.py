@@ -51,6 +51,13 @@ def test_rejects_unknown_extra(tmp_path):
     assert not (tmp_path / 'v').exists()
 
 
+def test_rejects_unknown_pins(tmp_path):
+    env = dict(os.environ, FST_VENV=str(tmp_path / 'v'), FST_PINS='jammy')
+    proc = _run(env)
+    assert proc.returncode == 2 and "FST_PINS may be noble only (got 'jammy')" in proc.stderr
+    assert not (tmp_path / 'v').exists()
+
+
 def test_rejects_unknown_mode(tmp_path):
     env = dict(os.environ, FST_VENV=str(tmp_path / 'v'), FST_ROS_FROM='apt')
     proc = _run(env)
