@@ -8,10 +8,17 @@
 #   2. the `serial` tests (live DDS nodes, whose timing another test's load would change; marked
 #      by tests/conftest.py), in one process, on a machine no other test loads, with the
 #      table cache the first phase filled.
-# Arguments go to both phases (a subset: `scripts/run_tests.sh tests/vehicle tests/invert`).
-# A phase that selects no test (pytest's exit 5) fails only when neither selects any.
+#   3. the `noble_smoke` tests (the node starts and answers, the demo, one physics test of each
+#      package) in a second venv with Ubuntu 24.04's numpy, scipy, matplotlib and PyYAML
+#      (requirements/noble.txt: what a sourced /opt/ros/jazzy runs with), made or reused by
+#      scripts/bootstrap_env.sh (FST_PINS=noble); `make test-noble` runs this phase alone.
+#      FST_SKIP_NOBLE=1 skips it (local runs).
+# Arguments go to every phase (a subset: `scripts/run_tests.sh tests/vehicle tests/invert`).
+# A phase that selects no test (pytest's exit 5) fails only when none selects any.
 #
-# Environment: FST_VENV (the venv, default .venv), FST_TEST_WORKERS (default auto).
+# Environment: FST_VENV (the venv, default .venv), FST_TEST_WORKERS (default auto),
+# FST_NOBLE_VENV (the second venv, default .venv-noble), FST_SKIP_NOBLE (1: no third phase),
+# FST_PHASES (default "parallel serial noble": the phases to run, in that order).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 py=${FST_VENV:-.venv}/bin/python
@@ -21,15 +28,56 @@ workers=${FST_TEST_WORKERS:-auto}
 scratch=$(mktemp -d "${TMPDIR:-/tmp}/fst_ros_tests_XXXXXX")
 trap 'rm -rf "$scratch"' EXIT
 export FST_ROS_TEST_SCRATCH=$scratch FST_ROS_TEST_SCRATCH_SHARED=1
-t0=$(date +%s)
-"$py" -m pytest -n "$workers" --dist loadgroup --no-loadscope-reorder -m 'not serial' "$@"
-parallel=$?
-echo "run_tests: parallel phase $(($(date +%s) - t0)) s (exit $parallel); the serial phase next"
-# last, so that pytest's summary of the serial phase closes the output
-"$py" -m pytest -p no:xdist -m serial "$@"
-serial=$?
-for rc in "$parallel" "$serial"; do
-  case "$rc" in 0|5) ;; *) exit "$rc" ;; esac
+phases=(${FST_PHASES:-parallel serial noble})
+if [ "${FST_SKIP_NOBLE:-0}" = 1 ]; then
+  kept=(); for p in "${phases[@]}"; do [ "$p" = noble ] || kept+=("$p"); done
+  phases=("${kept[@]}")
+fi
+for phase in "${phases[@]}"; do
+  case "$phase" in parallel|serial|noble) ;;
+    *) echo "run_tests: FST_PHASES may list parallel, serial and noble (got '$phase')" >&2
+       exit 2 ;;
+  esac
 done
-[ "$parallel" = 5 ] && [ "$serial" = 5 ] && exit 5
+codes=()
+for i in "${!phases[@]}"; do
+  phase=${phases[$i]}
+  t0=$(date +%s)
+  case "$phase" in
+    parallel)
+      "$py" -m pytest -n "$workers" --dist loadgroup --no-loadscope-reorder -m 'not serial' "$@"
+      rc=$? ;;
+    serial)
+      "$py" -m pytest -p no:xdist -m serial "$@"
+      rc=$? ;;
+    noble)
+      # its own scratch directory: its tables are built with Noble's numpy and scipy
+      noble=${FST_NOBLE_VENV:-.venv-noble}
+      mkdir -p "$scratch/noble"
+      if FST_VENV=$noble FST_PINS=noble FST_EXTRAS= scripts/bootstrap_env.sh; then
+        ready=$(($(date +%s) - t0))
+        versions=$("$noble/bin/python" -c 'import numpy, scipy, matplotlib, yaml
+print(f"numpy {numpy.__version__}, scipy {scipy.__version__}, "
+      f"matplotlib {matplotlib.__version__}, PyYAML {yaml.__version__}")')
+        # printed by tests/conftest.py just above pytest's closing summary line
+        FST_ROS_TEST_SCRATCH=$scratch/noble \
+        FST_ROS_PHASE_SUMMARY="run_tests: Noble phase ($versions): venv ready in $ready s" \
+          "$noble/bin/python" -m pytest -p no:xdist -m noble_smoke "$@"
+        rc=$?
+      else
+        rc=1
+        echo "run_tests: Noble phase: scripts/bootstrap_env.sh could not make $noble" >&2
+      fi ;;
+  esac
+  codes+=("$rc")
+  # the last phase's pytest summary closes the output: a phase's time is told before the next
+  next=${phases[$((i + 1))]:-}
+  [ -z "$next" ] || echo "run_tests: $phase phase $(($(date +%s) - t0)) s (exit $rc);" \
+                         "the $next phase next"
+done
+all5=1
+for rc in "${codes[@]}"; do
+  case "$rc" in 0) all5=0 ;; 5) ;; *) exit "$rc" ;; esac
+done
+[ "$all5" = 1 ] && exit 5
 exit 0

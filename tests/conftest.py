@@ -42,6 +42,14 @@ def pytest_unconfigure(config):
         shutil.rmtree(SCRATCH, ignore_errors=True)
 
 
+def pytest_terminal_summary(terminalreporter):
+    """A phase of scripts/run_tests.sh names itself (``FST_ROS_PHASE_SUMMARY``) on the line just
+    above pytest's closing summary, which stays the last line of the output."""
+    line = os.environ.get('FST_ROS_PHASE_SUMMARY')
+    if line:
+        terminalreporter.write_line(line)
+
+
 #: fixtures of tests that talk DDS to live nodes, whose timing another test's load could change
 LIVE_DDS_FIXTURES = ('ros_domain_id', 'ros_domain_id_factory')
 

@@ -34,11 +34,12 @@ def test_every_directory_collects_with_its_conftest_first():
     assert re.search(r'^\d+ tests collected', run.stdout, re.M), run.stdout[-500:]
 
 
-def _run_tests(*args):
+def _run_tests(*args, **env):
+    """scripts/run_tests.sh on this venv, without the Noble phase (its own venv) unless asked."""
     return subprocess.run(['bash', str(TESTS.parent / 'scripts' / 'run_tests.sh'), *args,
                            '-p', 'no:cacheprovider', '-q'], cwd=TESTS.parent,
                           env={**os.environ, 'FST_VENV': str(Path(sys.executable).parents[1]),
-                               'FST_TEST_WORKERS': '2'},
+                               'FST_TEST_WORKERS': '2', 'FST_SKIP_NOBLE': '1', **env},
                           capture_output=True, text=True, timeout=600)
 
 
@@ -52,10 +53,34 @@ def test_run_tests_runs_a_subset_in_both_phases():
     assert re.search(r'^run_tests: parallel phase \d+ s \(exit 0\); the serial phase next$',
                      run.stdout, re.M), run.stdout[-1000:]
     # the serial phase's summary closes the output (CI reads the runner's closing line)
-    assert re.fullmatch(r'4 deselected in [\d.]+s', run.stdout.strip().splitlines()[-1]), \
+    assert re.fullmatch(r'\d+ deselected in [\d.]+s', run.stdout.strip().splitlines()[-1]), \
         run.stdout[-1000:]
     none = _run_tests('tests/test_suite_layout.py', '-k', 'no_such_test')
     assert none.returncode == 5, none.stdout[-1000:]
+
+
+def test_run_tests_refuses_an_unknown_phase():
+    run = _run_tests('tests/test_suite_layout.py', FST_PHASES='serial nightly')
+    assert run.returncode == 2
+    assert run.stderr.strip() == ("run_tests: FST_PHASES may list parallel, serial and noble "
+                                  "(got 'nightly')")
+
+
+def test_the_noble_smoke_set_is_explicit():
+    """The third phase (scripts/run_tests.sh, `make test-noble`) runs the ``noble_smoke`` tests
+    in the venv with Ubuntu Noble's numpy, scipy, matplotlib and PyYAML: the node starts and
+    answers, the demo, and one physics test of every package directory."""
+    run = subprocess.run([sys.executable, '-m', 'pytest', '--collect-only', '-q',
+                          '-p', 'no:cacheprovider', '-m', 'noble_smoke'], cwd=TESTS.parent,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-2000:]
+    ids = [line for line in run.stdout.splitlines() if '::' in line]
+    packages = {d.name for d in TESTS.iterdir() if d.is_dir() and any(d.glob('test_*.py'))}
+    dirs = {Path(i.split('::')[0]).parent.name for i in ids}
+    assert dirs == packages | {'tests'}, sorted(dirs ^ (packages | {'tests'}))
+    assert 'tests/test_demo.py' in {i.split('::')[0] for i in ids}
+    assert any(i.startswith('tests/ros/test_predictor_node.py::') for i in ids)
+    assert len(ids) <= len(packages) + 3, 'a smoke set: one test per package, and the demo'
 
 
 def test_live_dds_tests_are_serial_and_no_others():
