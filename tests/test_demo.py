@@ -1,9 +1,12 @@
 """The README's main job (make demo) replays the underground run and writes its products."""
 import json
 
+import pytest
+
 from fst_ros.cli import demo
 
 
+@pytest.mark.noble_smoke
 def test_main_job_writes_bag_summary_and_plot(tmp_path):
     assert demo.main(['--out', str(tmp_path), '--no-progress']) == 0
     out = tmp_path / 'underground_run_predicted'

@@ -27,6 +27,7 @@ def _write(cls, bag, n=3000):
     return bag
 
 
+@pytest.mark.noble_smoke
 def test_same_bytes_as_the_bag_writer(tmp_path):
     a = _write(BagWriter, tmp_path / 'plain' / 'bag')
     b = _write(BackgroundBagWriter, tmp_path / 'background' / 'bag')

@@ -2,6 +2,7 @@
 import csv
 
 import numpy as np
+import pytest
 
 from fst_ros.cli.figures import main
 
@@ -12,6 +13,7 @@ def _read(path):
     return rows[0], np.array(rows[1:], dtype=float)
 
 
+@pytest.mark.noble_smoke
 def test_figures_cli_writes_csv_and_png(tmp_path):
     assert main(['--out', str(tmp_path), '--no-progress', '--points', '241']) == 0
     for name in ('fig2_constant_moving_load', 'fig4_harmonic_moving_load_40kmh'):

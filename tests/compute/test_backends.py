@@ -105,6 +105,7 @@ def test_batch_size_gives_about_eight_tasks_per_worker():
     assert batch_size(1, 8) == 1 and batch_size(0, 2) == 1
 
 
+@pytest.mark.noble_smoke
 def test_workers_one_stays_in_this_process_even_inside_a_context():
     import os
     with using(PoolBackend(2), close=True) as ctx:

@@ -94,6 +94,7 @@ def test_softer_bearings_isolate_more_and_load_the_wheel_more():
     assert il[0] > 5.0 and il[-1] < 0.0                 # isolates / amplifies
 
 
+@pytest.mark.noble_smoke
 def test_rigid_bearings_are_direct_fixation():
     """k2 -> infinity: the slab sits on the invert, the IL (discrete and continuous) -> 0 as
     1/k2 (measured -0.473, -0.046, -0.005 dB at 1e9, 1e10, 1e11 N/m^2) and the DMF -> 1."""

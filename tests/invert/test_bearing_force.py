@@ -132,6 +132,7 @@ def test_distributed_force_integrates_to_the_slab_force(track):
     assert abs(0.5 * track.L * np.sum(wg * q) - F) < 1e-10 * abs(F)
 
 
+@pytest.mark.noble_smoke
 def test_direct_fixation_is_the_track_with_a_clamped_slab(track):
     """The residue receptance of rail on pads on the invert against the Periodic-Fourier
     solver with a massless slab on bearings 1e6 times stiffer than the pads."""

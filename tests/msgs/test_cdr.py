@@ -18,6 +18,7 @@ def _stamp(msg, rng):
     return msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec, msg.header.frame_id
 
 
+@pytest.mark.noble_smoke
 def test_readers_match_rclpy_for_every_frame_length():
     rng = random.Random(7)
     for _ in range(500):

@@ -16,6 +16,7 @@ def engine(small_table_file):
     return PredictorEngine(HarmonicTable.load(small_table_file), EngineConfig())
 
 
+@pytest.mark.noble_smoke
 def test_position_uses_the_speed_sampled_at_or_before_it(engine, small_table_file):
     ref = PredictorEngine(HarmonicTable.load(small_table_file), EngineConfig())
     ref.on_speed(1 * S, 'track', 10.0, 1 * S)

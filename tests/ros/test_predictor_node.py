@@ -257,6 +257,7 @@ def _start_executable(domain_id, *params):
                             stderr=subprocess.STDOUT, text=True)
 
 
+@pytest.mark.noble_smoke
 def test_installed_executable_publishes_records_and_stops_cleanly(ros, ros_domain_id,
                                                                   small_table_file, tmp_path):
     bag = tmp_path / 'rec'

@@ -75,6 +75,7 @@ class _Section:
                 np.array([math.sin(x1)]))
 
 
+@pytest.mark.noble_smoke
 def test_quasi_steady_path_combines_the_parts():
     sp = SpeedProfile([0.0, 10.0, 30.0], [10.0, 10.0, 0.0])      # brake from 10 m
     solver = _Solver()

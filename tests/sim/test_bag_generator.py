@@ -225,6 +225,7 @@ def test_cdr_is_what_rclpy_reads_and_writes(name):
 
 # -- physics ----------------------------------------------------------------------------------
 
+@pytest.mark.noble_smoke
 def test_underground_run_physics():
     spec = SPECS['underground_run']
     msgs, _ = bundled('underground_run')

@@ -77,6 +77,7 @@ def test_recorder_equals_the_slab_integral(track, joints):
     np.testing.assert_array_equal(force[:, 1], rec.slots[1])
 
 
+@pytest.mark.noble_smoke
 def test_static_slab_forces_sum_to_the_wheel_loads(track, vehicle):
     """At the static state (the first sample) the bearings carry the whole wheel load(s):
     half vehicle at three phases (windowed and whole-stretch meshes), reference car."""

@@ -58,6 +58,7 @@ def test_periodic_fourier_continuous_option_equals_closed_form(track, speed, f_h
         assert np.abs(res.value - g).max() <= 1e-5 * abs(g)
 
 
+@pytest.mark.noble_smoke
 def test_harmonic_receptance_of_continuous_track_is_diagonal(track):
     S, v = 4, 60 * KMH
     H = pf.harmonic_receptance(track, v, S, outputs=(('rail', 0.0), ('slab', 0.5))).value

@@ -43,6 +43,7 @@ def test_mean_force_is_the_weight_and_balance_holds(track, vehicle, H_at, speed)
     assert np.allclose(sol.unsprung, sol.rail)
 
 
+@pytest.mark.noble_smoke
 def test_low_speed_limit_is_the_static_solution(track, vehicle, H_at):
     s = np.linspace(0, 6, 13)
     static = pf.moving_load_response(track, 0.0, 0.0, s).value.real * vehicle.weight
