@@ -155,7 +155,7 @@ class Client:
 
     def _on_diag(self, msg):
         for st in msg.status:
-            if st.name == 'fst_ros predictor: roughness':
+            if st.name.endswith(': roughness'):
                 vals = {kv.key: kv.value for kv in st.values}
                 if vals.get('included', 'none') != 'none':
                     self.rough_included = vals['included']

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -37,6 +37,7 @@ from fst_ros.msgs.topics import TRACK_FRAME
 from fst_ros.predict.monitor import ACCEPT, BAD, OLD, REANCHOR, InputMonitor
 from fst_ros.predict.results import Output, Wheelsets
 from fst_ros.predict.roughness import parts_text
+from fst_ros.predict.statuses import performance_status, table_status
 from fst_ros.track.layout import TrackLayout
 from fst_ros.vehicle.online import Flags, OnlineSolver, SolverConfig
 from fst_ros.vehicle.train_online import TrainOnlineSolver
@@ -44,6 +45,9 @@ from fst_ros.vehicle.train_table import TrainTable
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 NS = 1_000_000_000
+#: status name prefix of the node under its default name and namespace (diagnostic_updater's
+#: ``use_fqn`` form: ``<fully qualified node name>: <task>``); the replay uses it too
+DEFAULT_STATUS_PREFIX = '/fst_predictor'
 
 
 @dataclass
@@ -57,6 +61,9 @@ class EngineConfig:
     max_abs_chainage_m: float = 1e9      #: |chainage| beyond this is an invalid sample
     reanchor_after: int = 5              #: agreeing bad stamps that re-anchor an input
     loss_warn_fraction: float = 0.01     #: suspected loss (per window) that sets WARN
+    #: separate inputs: a position waits (node clock) for a speed stamped at or after it at
+    #: most this long (s); 0 = no wait (pairs with the speeds received so far)
+    reorder_timeout_s: float = 0.2
     #: a train's position input: 'leading_wheelset' (wheelset 1) or 'car_centre' (car 1)
     position_reference: str = 'leading_wheelset'
     layout: TrackLayout = field(default_factory=TrackLayout.everywhere)
@@ -70,6 +77,7 @@ def engine_config(params):
     return EngineConfig(
         track_frame=params['track_frame'], stale_timeout_s=params['stale_timeout_s'],
         max_position_jump_m=params['max_position_jump_m'], layout=layout,
+        reorder_timeout_s=params.get('reorder_timeout_s', EngineConfig.reorder_timeout_s),
         position_reference=params.get('position_reference', 'leading_wheelset'),
         solver=SolverConfig(speed_tol=params['speed_tol_mps'],
                             quasi_steady_tol=params['quasi_steady_tol'] or math.inf))
@@ -78,8 +86,12 @@ def engine_config(params):
 class PredictorEngine:
     """Turns speed and position samples into predictions; keeps the diagnostics."""
 
-    def __init__(self, table, config=None, table_path='', roughness=None, invert=None):
+    def __init__(self, table, config=None, table_path='', roughness=None, invert=None,
+                 status_prefix=DEFAULT_STATUS_PREFIX):
         self.table = table
+        #: statuses are named ``<status_prefix>: <task>`` (the node passes its fully
+        #: qualified name, as diagnostic_updater with use_fqn does)
+        self.status_prefix = status_prefix
         self.table_path = str(table_path)
         self.config = config or EngineConfig()
         self.train = isinstance(table, TrainTable)
@@ -98,15 +110,23 @@ class PredictorEngine:
                        reanchor_after=self.config.reanchor_after)
         self.speed_in = InputMonitor('speed', **monitor)
         self.position_in = InputMonitor('position', **monitor)
-        # recent valid speeds (stamp, m/s) in stamp order: each position uses the latest one
-        # sampled at or before it, whatever order the two topics arrived in
+        # recent valid speeds (stamp, m/s, arrival number) in stamp order: each position uses
+        # the latest one sampled at or before it, whatever order the two topics arrived in
         self.speeds = deque(maxlen=64)
+        self.speed_count = 0            # speed messages received (their arrival numbers)
+        # (speed stamp sequence reached, arrival number of the speed message that reached it)
+        self.crossings = deque(maxlen=256)
+        # positions waiting for the speed that decides them (see feed):
+        # [stamp, chainage, verdict, recv, arrival number of the deciding speed or None]
+        self.held = deque()
+        self.ready = []                 # outputs released by clock_jumped, not yet returned
+        self.reorder_waits = deque(maxlen=2000)   # how long released positions waited (ns)
         self.last_position = None    # (stamp, chainage) of the latest valid position
         self.last_recv = None        # latest receive time (ns): a jump back resets the inputs
         self.latencies = deque(maxlen=2000)
         self.totals = dict(outputs=0, no_speed=0, stale_speed=0, jumps=0, backwards=0,
                            clamped=0, loss_of_contact=0, reversed=0, off_slab=0,
-                           not_quasi_steady=0, absurd=0, clock_resets=0)
+                           not_quasi_steady=0, absurd=0, clock_resets=0, reorder_timeouts=0)
         if self.train:
             self.totals['mixed_joints'] = 0
         self.window = dict.fromkeys(self.totals, 0)
@@ -115,6 +135,32 @@ class PredictorEngine:
         #: rail roughness (fst_ros.predict.roughness.Roughness), None = not configured
         self.roughness = roughness
         self.invert = invert        #: the invert (fst_ros.predict.invert.Invert) or None
+
+    def set_thresholds(self, *, stale_timeout_s=None, max_position_jump_m=None,
+                       quasi_steady_tol=None):
+        """Change the monitoring thresholds at run time; the next message uses them.
+
+        Parameters
+        ----------
+        stale_timeout_s : float, optional
+            Input age (s) above which an input is stale; also the out-of-order tolerance of the
+            stamp checks and the clock-jump threshold.
+        max_position_jump_m : float, optional
+            abs(dx - v dt) (m) above which a position step counts as a jump.
+        quasi_steady_tol : float, optional
+            Estimated quasi-steady error (fraction of the static load) above which a
+            prediction is flagged; 0 = no check.
+        """
+        if stale_timeout_s is not None:
+            self.config.stale_timeout_s = float(stale_timeout_s)
+            for mon in (self.speed_in, self.position_in):
+                mon.tolerance = int(float(stale_timeout_s) * NS)
+        if max_position_jump_m is not None:
+            self.config.max_position_jump_m = float(max_position_jump_m)
+        if quasi_steady_tol is not None:
+            tol = float(quasi_steady_tol) or math.inf
+            self.config.solver = replace(self.config.solver, quasi_steady_tol=tol)
+            self.solver.config = replace(self.solver.config, quasi_steady_tol=tol)
 
     # -- inputs ---------------------------------------------------------------------------
     def _frame_ok(self, monitor, stamp, frame, recv):
@@ -131,20 +177,89 @@ class PredictorEngine:
         self.window[key] += 1
 
     def feed(self, kind, data, recv):
-        """Decode a serialized input of ``kind`` ('speed', 'position' or 'odometry') and process
-        it; returns an Output or None. Undecodable bytes are counted as invalid input."""
+        """Decode a serialized input of ``kind`` ('speed', 'position' or 'odometry') received at
+        ``recv`` (ns, node clock) and process it; returns the list of :class:`Output` it
+        releases (possibly empty). Undecodable bytes are counted as invalid input.
+
+        **Order across topics.** With separate inputs a position is held until its speed is
+        decided: until a speed stamped at or after the position's stamp has been received
+        (speeds of one topic arrive in stamp order, so no speed sampled at or before the
+        position can still come), and it is then paired with the latest speed sampled at or
+        before it among the speeds received up to that one. Every output is so a function of
+        the two topics' own message sequences (stamps and values), never of how they
+        interleaved. A position whose speed is not decided within ``reorder_timeout_s`` of its
+        receive time is released with the speeds received so far and counted
+        (``reorder_timeouts``: a later speed could have changed it). Positions are released in
+        their arrival order. Odometry (one topic) is answered at once.
+        """
         self._check_clock(recv)
+        outs = self._take_ready() + self._release(recv)
         try:
             if kind == 'speed':
-                return self.on_speed(*cdr.read_twist_stamped(data), recv)
-            if kind == 'position':
-                return self.on_position(*cdr.read_point_stamped(data), recv)
-            return self.on_odometry(*cdr.read_odometry(data), recv)
+                self.on_speed(*cdr.read_twist_stamped(data), recv)
+                outs += self._release(recv)
+            elif kind == 'position':
+                self._hold(*cdr.read_point_stamped(data), recv)
+                outs += self._release(recv)
+            else:
+                out = self.on_odometry(*cdr.read_odometry(data), recv)
+                outs += [out] if out is not None else []
         except cdr.CdrError:
             mon = self.speed_in if kind == 'speed' else self.position_in
             mon.count('messages')
             mon.count('invalid')
-            return None
+        return outs
+
+    def flush(self, now=None):
+        """Release the held positions whose ``reorder_timeout_s`` has run out at ``now`` (ns,
+        node clock), or every held position with ``now=None`` (end of input, shutdown); returns
+        the released outputs (list, in arrival order). The node calls it from a timer, the
+        replay before each /diagnostics and at the end of the bag."""
+        return self._take_ready() + self._release(now, everything=now is None)
+
+    def _take_ready(self):
+        ready, self.ready = self.ready, []
+        return ready
+
+    def _hold(self, stamp, frame, chainage, recv):
+        """Queue a position (checked now, predicted when its speed is decided)."""
+        verdict = self._position_verdict(stamp, frame, chainage, recv)
+        if verdict is None:
+            return
+        # a bad stamp says nothing to wait for, and no wait at all with a zero timeout: the
+        # speeds received so far
+        now = verdict == BAD or self.config.reorder_timeout_s <= 0.0
+        self.held.append([stamp, chainage, verdict, recv, self.speed_count if now else None])
+
+    def _decided_by(self, stamp):
+        """Arrival number of the first speed message whose stamp reached ``stamp`` (ns), or
+        None while no speed stamped at or after it has been received."""
+        seq = None
+        for reached, number in reversed(self.crossings):
+            if reached < stamp:
+                break
+            seq = number
+        return seq
+
+    def _release(self, now, everything=False):
+        """Outputs of the held positions that are decided, or timed out at ``now`` (ns)."""
+        outs, timeout = [], self.config.reorder_timeout_s * NS
+        while self.held:
+            stamp, chainage, verdict, recv, upto = self.held[0]
+            if upto is None:
+                upto = self._decided_by(stamp)
+            if upto is None:
+                if not (everything or (now is not None and now - recv >= timeout)):
+                    break
+                self._count('reorder_timeouts')
+                upto = self.speed_count
+            self.held.popleft()
+            if now is not None:
+                self.reorder_waits.append(max(0, now - recv))
+            out = self._position_output(stamp, chainage, verdict, upto)
+            if out is not None:
+                outs.append(out)
+        return outs
 
     def _check_clock(self, recv):
         """Reset the inputs when the receive clock went back by more than the stale timeout
@@ -157,11 +272,15 @@ class PredictorEngine:
 
     def clock_jumped(self, delta_s):
         """The node's clock jumped by delta_s (s, negative = back): forget every stamp, speed
-        and position seen before (counters stay), and report it in /diagnostics."""
+        and position seen before (counters stay), and report it in /diagnostics. Held
+        positions are released first, with the speeds received before the jump (the next
+        feed or flush returns them)."""
+        self.ready += self._release(None, everything=True)
         for mon in (self.speed_in, self.position_in):
             mon.reset()
             mon.last_recv = None
         self.speeds.clear()
+        self.crossings.clear()
         self.last_position = None
         self.last_recv = None
         self.solver.reset_motion()
@@ -170,7 +289,19 @@ class PredictorEngine:
 
     def on_speed(self, stamp, frame, value, recv):
         """A speed sample (m/s along increasing chainage). Returns None (no output)."""
+        self.speed_count += 1
+        before = self.speed_in.last_stamp
+        self._speed_sample(stamp, frame, value, recv)
+        reached = self.speed_in.last_stamp       # the stamp sequence (valid or not) so far
+        if reached is not None and reached != before:
+            if before is not None and reached < before:     # re-anchored on an older clock
+                self.crossings.clear()
+            self.crossings.append((reached, self.speed_count))
+        return None
+
+    def _speed_sample(self, stamp, frame, value, recv):
         mon = self.speed_in
+        seq = self.speed_count
         if not self._frame_ok(mon, stamp, frame, recv):
             return None
         verdict = mon.accept(stamp, recv, value)
@@ -182,7 +313,7 @@ class PredictorEngine:
             mon.count('invalid')
             return None
         if verdict == ACCEPT:
-            self.speeds.append((stamp, float(value)))
+            self.speeds.append((stamp, float(value), seq))
         elif verdict == OLD:                     # a reordered sample: put it in its place
             k = len(self.speeds)
             while k and self.speeds[k - 1][0] > stamp:
@@ -191,15 +322,24 @@ class PredictorEngine:
                 self.speeds.popleft()                # full: the oldest one makes room
                 k -= 1
             if k or len(self.speeds) < self.speeds.maxlen:
-                self.speeds.insert(k, (stamp, float(value)))
+                self.speeds.insert(k, (stamp, float(value), seq))
         elif verdict == REANCHOR:               # the source's clock changed: its new samples
             self.speeds.clear()
-            self.speeds.extend((st, float(v)) for st, v in mon.anchored
+            self.speeds.extend((st, float(v), seq) for st, v in mon.anchored
                                if math.isfinite(v) and abs(v) <= self.config.solver.absurd_speed)
         return None                              # BAD: kept out of the stamp history
 
     def on_position(self, stamp, frame, chainage, recv):
-        """A chainage sample (m); returns an :class:`Output` or None (see diagnostics)."""
+        """A chainage sample (m) paired at once with the speeds received so far (no wait:
+        :meth:`feed` holds a position until its speed is decided); returns an
+        :class:`Output` or None (see diagnostics)."""
+        verdict = self._position_verdict(stamp, frame, chainage, recv)
+        if verdict is None:
+            return None
+        return self._position_output(stamp, chainage, verdict)
+
+    def _position_verdict(self, stamp, frame, chainage, recv):
+        """The stamp verdict of a position sample, or None if it is unusable (counted)."""
         mon = self.position_in
         if not self._frame_ok(mon, stamp, frame, recv):
             return None
@@ -207,13 +347,18 @@ class PredictorEngine:
         if not (math.isfinite(chainage) and abs(chainage) <= self.config.max_abs_chainage_m):
             mon.count('invalid')
             return None
-        if not self.speeds:
+        return verdict
+
+    def _position_output(self, stamp, chainage, verdict, upto=None):
+        """The prediction of a checked position, with the speeds of arrival number <= upto
+        (all with None)."""
+        latest = self.speed_at(math.inf, upto)
+        if latest is None:
             self._count('no_speed')
             return None
         if verdict == BAD:              # the stamp says nothing: the latest speed, no checks
-            speed = self.speeds[-1][1]
-            return self._predict(stamp, chainage, speed, False)
-        speed_stamp, speed = self.speed_at(stamp)
+            return self._predict(stamp, chainage, latest[1], False)
+        speed_stamp, speed = self.speed_at(stamp, upto)
         if abs(stamp - speed_stamp) > self.config.stale_timeout_s * NS:
             self._count('stale_speed')
         in_order = verdict != OLD
@@ -225,13 +370,18 @@ class PredictorEngine:
             self.last_position = (stamp, chainage)
         return self._predict(stamp, chainage, speed, in_order)
 
-    def speed_at(self, stamp):
+    def speed_at(self, stamp, upto=None):
         """(stamp, speed m/s) of the latest valid speed sampled at or before ``stamp`` (ns);
-        the oldest one kept if all are newer."""
+        the oldest one kept if all are newer; None if there is none. ``upto``: only the
+        speeds of arrival number <= upto (the speed topic's messages, counted from 1)."""
+        oldest = None
         for sample in reversed(self.speeds):
+            if upto is not None and sample[2] > upto:
+                continue
             if sample[0] <= stamp:
-                return sample
-        return self.speeds[0]
+                return sample[:2]
+            oldest = sample
+        return None if oldest is None else oldest[:2]
 
     def on_odometry(self, stamp, frame, chainage, speed, recv):
         """A combined sample (chainage m, speed m/s); returns an Output or None."""
@@ -385,17 +535,22 @@ class PredictorEngine:
         self.latencies.append(seconds)
 
     def diagnostics(self, now):
-        """Statuses (name, level, message, [(key, value), ...]) for /diagnostics at now (ns)."""
+        """Statuses (name, level, message, [(key, value), ...]) for /diagnostics at now (ns).
+
+        Names are ``<status_prefix>: <task>``, tasks ``inputs``, ``prediction``,
+        ``wheelset <j>`` (trains), ``table``, ``performance``, ``roughness``, ``invert``.
+        """
         statuses = [self._input_status(now), self._prediction_status()]
         if self.train:
             statuses += [self._wheelset_status(j) for j in range(self.model.n_wheelsets)]
             for counts in self.ws_window.values():
                 counts[:] = 0
-        statuses += [self._table_status(), self._performance_status()]
+        statuses += [table_status(self), performance_status(self)]
         if self.roughness is not None:
             statuses.append(self.roughness.status(self.weight, self.last_output))
         if self.invert is not None:
             statuses.append(self.invert.status())
+        statuses = [(f'{self.status_prefix}: {task}', *rest) for task, *rest in statuses]
         self.speed_in.new_window(now)
         self.position_in.new_window(now)
         self.window = dict.fromkeys(self.totals, 0)
@@ -412,8 +567,10 @@ class PredictorEngine:
                 problems.append(f'no {mon.name} received yet')
                 level = max(level, WARN)
             elif mon.age(now) > self.config.stale_timeout_s:
+                # ERROR, not STALE: for diagnostic tools STALE means "the publisher of
+                # this status is gone", while this node is alive and reports it
                 problems.append(f'{mon.name} stale ({mon.age(now):.2f} s)')
-                level = max(level, STALE)
+                level = max(level, ERROR)
             for key, text in (
                     ('wrong_frame', f'{mon.name} message(s) in frame {mon.last_wrong_frame!r} '
                                     f'(expected {self.config.track_frame!r}) rejected'),
@@ -437,7 +594,10 @@ class PredictorEngine:
                 level = max(level, WARN)
         for key, text in (('jumps', 'position jump(s)'), ('backwards', 'backward step(s)'),
                           ('stale_speed', 'prediction(s) with a stale speed'),
-                          ('no_speed', 'position(s) before any speed')):
+                          ('no_speed', 'position(s) before any speed'),
+                          ('reorder_timeouts', 'position(s) released after reorder_timeout_s '
+                                               'without a speed stamped at or after them (a '
+                                               'later speed could have changed them)')):
             if self.window[key]:
                 problems.append(f'{self.window[key]} {text}')
                 level = max(level, WARN)
@@ -459,8 +619,12 @@ class PredictorEngine:
         values += [('position_jumps', str(self.totals['jumps'])),
                    ('backward_steps', str(self.totals['backwards'])),
                    ('stale_speed_predictions', str(self.totals['stale_speed'])),
-                   ('clock_resets', str(self.totals['clock_resets']))]
-        return ('fst_ros predictor: inputs', level, '; '.join(problems) or 'inputs OK', values)
+                   ('clock_resets', str(self.totals['clock_resets'])),
+                   ('reorder_timeouts', str(self.totals['reorder_timeouts'])),
+                   ('positions_held', str(len(self.held))),
+                   ('reorder_wait_p99_ms', f'{np.percentile(self.reorder_waits, 99) / 1e6:.1f}'
+                    if self.reorder_waits else 'n/a')]
+        return ('inputs', level, '; '.join(problems) or 'inputs OK', values)
 
     def _prediction_status(self):
         out, w = self.last_output, self.window
@@ -510,7 +674,7 @@ class PredictorEngine:
             values += [('mixed_joints', str(self.totals['mixed_joints'])),
                        ('wheelsets', str(self.model.n_wheelsets)),
                        ('reference_section', ref or 'none')]
-        return ('fst_ros predictor: prediction', level, '; '.join(notes) or 'prediction OK',
+        return ('prediction', level, '; '.join(notes) or 'prediction OK',
                 values)
 
     def _wheelset_status(self, j):
@@ -536,34 +700,5 @@ class PredictorEngine:
                        ('section', ws.sections[j] or 'none (not floating slab)')]
         values += [(k, str(int(self.ws_totals[k][j]))) for k in ('loss_of_contact',
                                                                  'off_slab')]
-        return (f'fst_ros predictor: wheelset {j + 1}', level,
+        return (f'wheelset {j + 1}', level,
                 '; '.join(notes) or 'wheelset OK', values)
-
-    def _table_status(self):
-        if getattr(self, '_table_status_cache', None) is None:   # static: build it once
-            self._table_status_cache = self._build_table_status()
-        return self._table_status_cache
-
-    def _build_table_status(self):
-        t = self.table
-        values = [('digest', t.digest()), ('path', self.table_path), ('S', str(t.S)),
-                  ('speeds', str(t.speeds.size)),
-                  ('max_speed_kmh', f'{t.max_speed * 3.6:.2f}'),
-                  ('truncation_error_W', f'{t.truncation_errors.max():.2e}'),
-                  ('interpolation_error_W', f'{t.interpolation_error:.2e}'),
-                  ('track_digest', t.track.digest()), ('vehicle_digest', t.vehicle.digest())]
-        if self.train:
-            values += [('kind', 'train'), ('wheelsets', str(t.n_wheelsets)),
-                       ('offsets_m', ' '.join(f'{d:g}' for d in t.model.offsets))]
-        return ('fst_ros predictor: table', OK, t.describe(), values)
-
-    def _performance_status(self):
-        st = self.solver.state
-        if self.latencies:
-            lat = np.array(self.latencies)
-            med, p99 = f'{np.median(lat) * 1e6:.1f}', f'{np.percentile(lat, 99) * 1e6:.1f}'
-        else:                                   # offline replay: nothing measured
-            med = p99 = 'n/a'
-        values = [('latency_median_us', med), ('latency_p99_us', p99),
-                  ('solves', str(st.n_solves)), ('factorisations', str(st.n_factorisations))]
-        return ('fst_ros predictor: performance', OK, 'solve latency', values)

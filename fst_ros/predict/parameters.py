@@ -7,6 +7,7 @@ parameter descriptors and for the msg_docs consistency test. No rclpy import.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +16,12 @@ from fst_ros.track.params import TrackParams
 from fst_ros.vehicle.params import TrainParams, VehicleParams, load_track_vehicle
 
 NODE_NAME = 'fst_predictor'
+
+
+#: node parameters that can be changed at run time (``ros2 param set``), range-checked; every
+#: other parameter is read-only once the node is configured
+RUNTIME_PARAMETERS = ('quasi_steady_tol', 'stale_timeout_s', 'max_position_jump_m',
+                      'diagnostics_period_s')
 
 
 @dataclass(frozen=True)
@@ -28,6 +35,11 @@ class NodeParam:
     lower: float | None = None
     upper: float | None = None
     choices: tuple = ()
+
+    @property
+    def read_only(self):
+        """False for the :data:`RUNTIME_PARAMETERS`, True for every other one."""
+        return self.name not in RUNTIME_PARAMETERS
 
 
 _SPEC = [
@@ -61,10 +73,18 @@ _SPEC = [
     ('quasi_steady_tol', '-', 'flag predictions whose estimated quasi-steady error (fraction '
      'of (M1+M2) g) exceeds this while accelerating or braking; 0 = no check', 0.0, 1.0),
     ('stale_timeout_s', 's', 'an input older than this is reported stale', 0.001, 3600.0),
+    ('reorder_timeout_s', 's', 'separate inputs: the longest a position waits for a speed '
+     'stamped at or after it (so that the output does not depend on which topic arrived '
+     'first); released after it with the speeds received so far and counted; 0 = no wait',
+     0.0, 10.0),
     ('max_position_jump_m', 'm', 'abs(dx - v dt) above this is reported as a position jump',
      0.0, 1e6),
     ('diagnostics_period_s', 's', 'period of /diagnostics', 0.01, 3600.0),
     ('record_bag', '', 'directory of the MCAP bag recording inputs and outputs; empty = off'),
+    ('hardware_id', '', 'hardware_id of every /diagnostics status (e.g. the train or vehicle '
+     'number); empty = the node\'s fully qualified name'),
+    ('autostart', '', 'configure and activate the lifecycle node at start; false = stay '
+     'unconfigured until "ros2 lifecycle set <node> configure" (and activate)'),
     ('roughness.enabled', '', 'add the rail-roughness part where a layout section names a '
      'roughness_file; false = static + parametric (smooth rail) only'),
     ('roughness.table_file', '', 'roughness table (.npz); empty = the cache, built there when '
@@ -106,6 +126,37 @@ def node_parameters():
     if extra:
         raise ParameterError(f'config/predictor.yaml: unknown parameter(s) {sorted(extra)}')
     return rows
+
+
+#: upper bounds of the track.* / vehicle.* / train.* parameters (their ROS descriptors'
+#: floating_point_range, checked by the validator too): generous, physically sensible limits
+#: (about 100 times the reference values); the lower bounds are the parameter classes' own
+PHYSICAL_UPPER = {
+    'track.EI1': 1e10, 'track.m1': 1e4, 'track.k1': 1e11, 'track.c1': 1e9, 'track.EI2': 1e12,
+    'track.m2': 1e6, 'track.k2': 1e11, 'track.c2': 1e9, 'track.L': 100.0,
+    'vehicle.M1': 1e6, 'vehicle.M2': 1e6, 'vehicle.ku': 1e10, 'vehicle.zeta': 10.0,
+    'vehicle.kH': 1e12, 'vehicle.g': 100.0,
+    'train.body_mass': 1e7, 'train.body_pitch_inertia': 1e10, 'train.bogie_mass': 1e6,
+    'train.bogie_pitch_inertia': 1e8, 'train.wheelset_mass': 1e6,
+    'train.primary_stiffness': 1e10, 'train.primary_damping': 1e8,
+    'train.secondary_stiffness': 1e10, 'train.secondary_damping': 1e8,
+    'train.bogie_half_distance': 100.0, 'train.axle_half_distance': 100.0, 'train.kH': 1e12,
+    'train.g': 100.0, 'train.n_cars': 64, 'train.car_length': 1000.0,
+}
+
+
+def physical_bounds(name):
+    """(lower, upper) of physical parameter ``name`` (``track.EI1``, ...); None: not numeric
+    (``track.slab_joints``). An integer parameter (``train.n_cars``) has integer bounds."""
+    prefix, field = name.split('.', 1)
+    kind = {'track': TrackParams, 'vehicle': VehicleParams, 'train': TrainParams}[prefix]
+    for fname, _unit, _doc, lower, _upper, _optional in kind.describe():
+        if fname == field and name in PHYSICAL_UPPER:
+            upper = PHYSICAL_UPPER[name]
+            if isinstance(upper, int):
+                return int(lower), upper
+            return float(lower or 0.0), float(upper)
+    return None
 
 
 def physical_parameters(track, vehicle):
@@ -151,25 +202,86 @@ def apply_overrides(track, vehicle, values):
 # params files merged by rcl); the replay and the defaults read parameters files here
 
 
-def read_params_file(path):
-    """The fst_predictor parameters of a ROS 2 parameters file (``/**`` first, then the node's
-    own section, as rcl merges them); ParameterError if unreadable.
+def node_fqn(namespace='/', name=NODE_NAME):
+    """The fully qualified node name (``/train1/fst_predictor``) of the node started with
+    ``-r __ns:=namespace``; ParameterError for a namespace rcl would refuse."""
+    ns = str(namespace)
+    if not ns.startswith('/'):
+        raise ParameterError(f'namespace {ns!r} must be absolute (start with "/")')
+    parts = [p for p in ns.split('/')[1:]]
+    if ns != '/' and not all(_SEGMENT.fullmatch(p) and not p[0].isdigit() for p in parts):
+        raise ParameterError(f'namespace {ns!r}: each part must be letters, digits or "_" '
+                             f'(not starting with a digit), "/"-separated, no trailing "/"')
+    return f'{ns.rstrip("/")}/{name}'
 
-    Not ``rclpy.parameter.parameter_dict_from_yaml_file``: with a target node it raises for a
-    file that has only a ``/**`` section, and it returns Parameter messages to convert back.
-    """
+
+_SEGMENT = re.compile(r'\w+')
+
+
+def params_file_sections(path):
+    """The node sections of a ROS 2 parameters file as rcl reads them: a list of (node name
+    key, ros__parameters mapping) in file order. Nested keys are joined with "/"
+    (``/train1: {fst_predictor: {ros__parameters: ...}}`` is ``/train1/fst_predictor``) and a
+    key without a leading "/" gets one (``fst_predictor`` is ``/fst_predictor``: the node in
+    the root namespace only). ParameterError for what rcl refuses to parse."""
     doc = read_yaml(path, 'parameters file')
     if not isinstance(doc, dict):
-        raise ParameterError(f'{path}: expected "{NODE_NAME}: ros__parameters: ..." mappings')
+        raise ParameterError(f'{path}: expected "/**/{NODE_NAME}: ros__parameters: ..." '
+                             f'mappings')
+    sections = []
+
+    def walk(mapping, prefix):
+        for key, value in mapping.items():
+            name = f'{prefix}/{key}' if prefix else str(key)
+            if not isinstance(value, dict):
+                raise ParameterError(f'{path}: {name}: expected a "ros__parameters:" mapping')
+            if '//' in name or name.endswith('/'):
+                raise ParameterError(f'{path}: {name}: repeated or trailing "/" in the node '
+                                     f'name')
+            for part in name.lstrip('/').split('/'):
+                if part not in ('*', '**') and not _SEGMENT.fullmatch(part):
+                    raise ParameterError(f'{path}: {name}: a node name or namespace part '
+                                         f'must be letters, digits, "_", or exactly * or **')
+            if 'ros__parameters' in value:
+                params = value['ros__parameters']
+                if not isinstance(params, dict):
+                    raise ParameterError(f'{path}: {name}: expected a "ros__parameters:" '
+                                         f'mapping')
+                sections.append((name if name.startswith('/') else f'/{name}', params))
+                rest = {k: v for k, v in value.items() if k != 'ros__parameters'}
+                walk(rest, name)
+            else:
+                walk(value, name)
+    walk(doc, '')
+    return sections
+
+
+def key_matches(key, fqn):
+    """True if the node name key of a parameters file (absolute, see
+    :func:`params_file_sections`) applies to the node ``fqn``, as rcl matches it: a ``*``
+    part stands for exactly one name part, a ``**`` part for any number (zero included), so
+    ``/**`` applies to every node and ``/**/fst_predictor`` to fst_predictor in any
+    namespace."""
+    pattern = ''
+    for part in key.split('/')[1:]:
+        pattern += {'**': r'(/\w+)*', '*': r'(/\w+)'}.get(part, '/' + re.escape(part))
+    return re.fullmatch(pattern, fqn) is not None
+
+
+def read_params_file(path, namespace='/'):
+    """The parameters of fst_predictor in ``namespace`` from a ROS 2 parameters file, merged
+    as rcl merges them: every section whose node name key matches (:func:`key_matches`),
+    in file order, a later section overriding an earlier one; ParameterError if unreadable.
+
+    Not ``rclpy.parameter.parameter_dict_from_yaml_file``: it knows ``/**`` only (not
+    ``/**/name``, ``*`` or nested namespaces), raises for a file that has only a ``/**``
+    section, and returns Parameter messages to convert back.
+    """
+    fqn = node_fqn(namespace)
     values = {}
-    for key in ('/**', NODE_NAME, f'/{NODE_NAME}'):
-        section = doc.get(key)
-        if section is None:
-            continue
-        params = section.get('ros__parameters') if isinstance(section, dict) else None
-        if not isinstance(params, dict):
-            raise ParameterError(f'{path}: {key}: expected a "ros__parameters:" mapping')
-        values.update(_flatten(params))
+    for key, params in params_file_sections(path):
+        if key_matches(key, fqn):
+            values.update(_flatten(params))
     return values
 
 
@@ -184,11 +296,12 @@ def _flatten(params, prefix=''):
     return out
 
 
-def resolve_parameters(overrides=None, params_file=None):
-    """Validated node parameter values (dict): config/predictor.yaml, then a params file, then
-    overrides, through the node's own validator
+def resolve_parameters(overrides=None, params_file=None, namespace='/'):
+    """Validated node parameter values (dict): config/predictor.yaml, then a params file (the
+    sections that apply to fst_predictor in ``namespace``, as for the node started with
+    ``-r __ns:=namespace``), then overrides, through the node's own validator
     (:func:`validate_parameters`); ParameterError on bad input."""
-    requested = read_params_file(params_file) if params_file else {}
+    requested = read_params_file(params_file, namespace) if params_file else {}
     requested.update(overrides or {})
     if requested.get('record_bag'):
         raise ParameterError('record_bag is a parameter of the live node; fst-replay writes '
@@ -201,7 +314,36 @@ def resolve_parameters(overrides=None, params_file=None):
 
 #: parameters that rclpy itself declares on every node (left to rclpy, never "unknown")
 RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
-RCLPY_PREFIXES = ('qos_overrides.',)
+#: the QoS policies of the input subscriptions that ``qos_overrides.<topic>.subscription.*``
+#: may set (rclpy's QoSOverridingOptions.with_default_policies) and the values allowed
+QOS_OVERRIDE_POLICIES = {'reliability': ('best_effort', 'reliable', 'system_default',
+                                         'best_available'),
+                         'history': ('keep_last', 'keep_all', 'system_default'),
+                         'depth': None}
+#: the input topics (resolved, default namespace and no remapping) of each input_mode
+INPUT_TOPICS = {'separate': ('/speed', '/position'), 'odometry': ('/odom',)}
+
+
+def qos_override_names(input_topics):
+    """The ``qos_overrides.*`` parameter names the node accepts for these resolved input
+    topic names (every other ``qos_overrides.*`` name is refused as unknown)."""
+    return [f'qos_overrides.{t}.subscription.{p}' for t in input_topics
+            for p in QOS_OVERRIDE_POLICIES]
+
+
+def _check_qos_overrides(requested, input_topics):
+    """ParameterError for a qos_overrides.* value the input subscriptions cannot take."""
+    for name in qos_override_names(input_topics):
+        if name not in requested:
+            continue
+        value, allowed = requested[name], QOS_OVERRIDE_POLICIES[name.rsplit('.', 1)[1]]
+        if allowed is None:
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 10000:
+                raise ParameterError(f'parameter {name} must be an integer in [1, 10000], got '
+                                     f'{value!r}')
+        elif value not in allowed:
+            raise ParameterError(f'parameter {name} must be one of {", ".join(allowed)}, got '
+                                 f'{value!r}')
 
 
 def _typed(row, value):
@@ -237,11 +379,17 @@ def _typed(row, value):
     return value
 
 
+def typed_value(row, value):
+    """``value`` of node parameter ``row`` (a :class:`NodeParam`) checked and converted to its
+    type (an integer literal for a double too); ParameterError (one line) if invalid."""
+    return _typed(row, value)
+
+
 def _unknown(names, known):
     """ParameterError for the first unknown name, with the closest known one as a hint."""
     import difflib
     for name in sorted(names):
-        if name in known or name in RCLPY_PARAMETERS or name.startswith(RCLPY_PREFIXES):
+        if name in known or name in RCLPY_PARAMETERS:
             continue
         close = difflib.get_close_matches(name, known, n=1)
         hint = f' (did you mean {close[0]}?)' if close else ''
@@ -269,7 +417,7 @@ def check_output_directory(path, what):
         raise ParameterError(f'{what} {exc}') from None
 
 
-def validate_parameters(requested, *, create_dirs=True):
+def validate_parameters(requested, *, create_dirs=True, input_topics=None):
     """Every parameter of the node, validated and typed, from the requested overrides.
 
     Parameters
@@ -281,6 +429,10 @@ def validate_parameters(requested, *, create_dirs=True):
         to rclpy.
     create_dirs : bool
         Check (and create) the ``record_bag`` directory.
+    input_topics : dict, optional
+        ``input_mode`` -> resolved names of its input topics (the node passes its own,
+        namespace and remapping applied); default :data:`INPUT_TOPICS`. Only
+        ``qos_overrides.<input topic>.subscription.{reliability,history,depth}`` are accepted.
 
     Returns
     -------
@@ -303,8 +455,13 @@ def validate_parameters(requested, *, create_dirs=True):
                                                          VehicleParams.reference())}
     physical |= {name for name, *_ in physical_parameters(TrackParams.reference(),
                                                           TrainParams.reference())}
-    _unknown(requested, sorted(set(node) | physical))
+    values = {r.name: _typed(r, requested[r.name]) for r in rows if r.name in requested
+              and r.name == 'input_mode'}
+    mode = values.get('input_mode', node['input_mode'].default)
+    inputs = (input_topics or INPUT_TOPICS)[mode]
+    _unknown(requested, sorted(set(node) | physical | set(qos_override_names(inputs))))
     values = {r.name: _typed(r, requested.get(r.name, r.default)) for r in rows}
+    _check_qos_overrides(requested, inputs)
     track, vehicle = load_track_vehicle(values['track_file'], values['vehicle_file'])
     if values['train_file']:
         try:
@@ -329,7 +486,13 @@ def validate_parameters(requested, *, create_dirs=True):
         track, vehicle = apply_overrides(track, vehicle, phys)
     except ParameterError as exc:              # valid one by one, not together
         raise ParameterError(f'parameters {", ".join(sorted(phys))}: {exc}') from None
-    values.update({name: value for name, value, _u, _d in physical_parameters(track, vehicle)})
+    rows = physical_parameters(track, vehicle)
+    for name, value, unit, _d in rows:
+        bounds = physical_bounds(name)
+        if bounds is not None and not bounds[0] <= value <= bounds[1]:
+            raise ParameterError(f'parameter {name} must be in [{bounds[0]:g}, {bounds[1]:g}] '
+                                 f'{unit}, got {value:g}')
+    values.update({name: value for name, value, _u, _d in rows})
     if values['record_bag'] and create_dirs:
         check_output_directory(values['record_bag'], 'record_bag')
     return values
@@ -419,8 +582,10 @@ def load_table(params, track, vehicle, *, log=print, warn=print, progress=None):
     return table, str(path)
 
 
-__all__ = ['NODE_NAME', 'NodeParam', 'RCLPY_PARAMETERS', 'TrackParams', 'TrainParams',
+__all__ = ['INPUT_TOPICS', 'NODE_NAME', 'NodeParam', 'PHYSICAL_UPPER', 'QOS_OVERRIDE_POLICIES',
+           'RCLPY_PARAMETERS', 'RUNTIME_PARAMETERS', 'TrackParams', 'TrainParams',
            'VehicleParams', 'apply_overrides', 'check_output_directory', 'is_train',
-           'load_table', 'node_defaults',
-           'node_parameters', 'physical', 'physical_parameters', 'read_params_file',
-           'resolve_parameters', 'validate_parameters']
+           'key_matches', 'load_table', 'node_defaults', 'node_fqn',
+           'node_parameters', 'params_file_sections', 'physical', 'physical_bounds',
+           'physical_parameters', 'qos_override_names', 'read_params_file',
+           'resolve_parameters', 'typed_value', 'validate_parameters']

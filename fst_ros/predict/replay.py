@@ -8,7 +8,8 @@ input topics as recorded (with their recorded offered QoS and type hash),
 ``/contact_force`` and ``/rail_displacement`` (the bytes the node would publish, logged at
 the input's receive time; with a ``train_file`` also ``/wheelset_<j>/contact_force`` and
 ``/wheelset_<j>/rail_displacement`` of every wheelset; with ``invert.enabled``
-``/invert/slab_forces`` and ``/invert/total_force`` whenever a slab is loaded) and
+``/invert/slab_forces``, ``/invert/total_force`` and ``/invert/slab_forces_relative``
+whenever a slab is loaded) and
 ``/diagnostics`` every ``diagnostics_period_s`` of bag time; the outputs carry the QoS the
 node publishes with and the installed type's hash. A summary (JSON + text; per wheelset too
 for a train, and the invert's range) and a PNG plot against chainage are written next to
@@ -33,7 +34,7 @@ from fst_ros.bag.common import RIHS01_RE
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.invert import PARTS as INVERT_PARTS
 from fst_ros.predict.invert import check_invert, load_invert
-from fst_ros.predict.parameters import NODE_NAME, check_output_directory, load_table, physical
+from fst_ros.predict.parameters import check_output_directory, load_table, physical
 from fst_ros.predict.roughness import check_profiles, load_roughness
 
 #: the input topics read in each input_mode, {bag topic: (engine input kind, type)}
@@ -47,6 +48,7 @@ DISPLACEMENT_TOPIC = msg_topics.TOPICS['displacement'].absolute
 DIAGNOSTICS_TOPIC = msg_topics.TOPICS['diagnostics'].absolute
 SLAB_FORCES_TOPIC = msg_topics.INVERT_TOPICS['invert/slab_forces'].absolute
 TOTAL_FORCE_TOPIC = msg_topics.INVERT_TOPICS['invert/total_force'].absolute
+RELATIVE_SLABS_TOPIC = msg_topics.INVERT_TOPICS['invert/slab_forces_relative'].absolute
 
 
 @dataclass
@@ -134,6 +136,8 @@ def replay(bag, out, params, *, progress=None, log=print):
         outputs.update({t.absolute: t.type for t in msg_topics.INVERT_TOPICS.values()})
     frame = params['track_frame']
     period = int(params['diagnostics_period_s'] * 1e9)
+    # as the node under its default name: hardware_id, else the node's fully qualified name
+    hardware_id = params.get('hardware_id') or engine.status_prefix
     total = sum(topics[t].message_count for t in wanted)
     writer = bag_writer(out, flush_period_s=None)     # in a child process on >1 CPU
     try:
@@ -149,6 +153,24 @@ def replay(bag, out, params, *, progress=None, log=print):
         for name, typ in outputs.items():
             writer.add_topic(name, typ, msg_topics.as_offered(msg_topics.OUTPUT_QOS),
                              type_description_hash(typ))
+        def emit(outs, log_time):
+            """Write the outputs released at log_time (ns) as the node publishes them."""
+            for out_pred in outs:
+                force, disp = m.output_payloads(out_pred, frame)
+                writer.write(FORCE_TOPIC, force, log_time)
+                writer.write(DISPLACEMENT_TOPIC, disp, log_time)
+                for (t_f, t_d), (f, d) in zip(wheelset_topics if engine.train else (),
+                                              m.wheelset_payloads(out_pred, frame)):
+                    writer.write(t_f, f, log_time)
+                    writer.write(t_d, d, log_time)
+                slabs = m.invert_payloads(out_pred, frame)
+                if slabs is not None:
+                    writer.write(SLAB_FORCES_TOPIC, slabs[0], log_time)
+                    writer.write(TOTAL_FORCE_TOPIC, slabs[1], log_time)
+                    writer.write(RELATIVE_SLABS_TOPIC, m.invert_relative_payload(out_pred, frame),
+                                 log_time)
+                _collect(result, out_pred)
+
         next_diag = None
         done = 0
         first = last = None
@@ -160,29 +182,20 @@ def replay(bag, out, params, *, progress=None, log=print):
                 first = recv
             last = recv
             while recv >= next_diag:      # the node's diagnostics timer, in bag time
-                _diagnostics(writer, engine, next_diag, table)
+                emit(engine.flush(next_diag), next_diag)    # and its reorder timer
+                _diagnostics(writer, engine, next_diag, hardware_id)
                 next_diag += period
             writer.write(msg.topic, msg.data, recv, msg.publish_time_ns)
-            out_pred = engine.feed(wanted[msg.topic][0], msg.data, recv)
-            if out_pred is not None:
-                force, disp = m.output_payloads(out_pred, frame)
-                writer.write(FORCE_TOPIC, force, recv)
-                writer.write(DISPLACEMENT_TOPIC, disp, recv)
-                for (t_f, t_d), (f, d) in zip(wheelset_topics if engine.train else (),
-                                              m.wheelset_payloads(out_pred, frame)):
-                    writer.write(t_f, f, recv)
-                    writer.write(t_d, d, recv)
-                slabs = m.invert_payloads(out_pred, frame)
-                if slabs is not None:
-                    writer.write(SLAB_FORCES_TOPIC, slabs[0], recv)
-                    writer.write(TOTAL_FORCE_TOPIC, slabs[1], recv)
-                _collect(result, out_pred)
+            emit(engine.feed(wanted[msg.topic][0], msg.data, recv), recv)
             result.inputs[msg.topic] = result.inputs.get(msg.topic, 0) + 1
             done += 1
             if progress and (done % 500 == 0 or done == total):
                 progress(done, total)
+        if last is not None:          # the end of the bag: what the node's timer releases
+            end = last + int(config.reorder_timeout_s * 1e9)
+            emit(engine.flush(end) + engine.flush(None), end)
         if next_diag is not None:
-            _diagnostics(writer, engine, next_diag, table)
+            _diagnostics(writer, engine, next_diag, hardware_id)
         result.bag_seconds = (last - first) / 1e9 if first is not None else 0.0
     finally:
         writer.close()
@@ -193,9 +206,8 @@ def replay(bag, out, params, *, progress=None, log=print):
     return result
 
 
-def _diagnostics(writer, engine, now, table):
-    data = m.diagnostics_payload(engine.diagnostics(now), now,
-                                 f'{NODE_NAME} {table.digest()[:12]}')
+def _diagnostics(writer, engine, now, hardware_id):
+    data = m.diagnostics_payload(engine.diagnostics(now), now, hardware_id)
     writer.write(DIAGNOSTICS_TOPIC, data, now)
 
 

@@ -1,6 +1,7 @@
 """Parameters: one validator for the node and the replay, the table_file policy, clear errors."""
 import hashlib
 import io
+import re
 import os
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from fst_ros.predict.parameters import validate_parameters
 pytestmark = pytest.mark.ros
 
 BAG = 'bags/faulty_run'
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _node(*overrides, domain_id):
@@ -53,7 +55,26 @@ def test_integer_literals_are_accepted_for_doubles_and_values_are_typed():
     assert values['table_max_speed_kmh'] == 320.0 and type(values['table_max_speed_kmh']) is float
     assert type(values['stale_timeout_s']) is float and type(values['table_harmonics']) is int
     assert values['track.EI1'] == 1e7 and values['vehicle.kH'] == 0.0
-    assert validate_parameters({'use_sim_time': True, 'qos_overrides./speed.depth': 5})
+    assert validate_parameters({'use_sim_time': True,
+                                'qos_overrides./speed.subscription.depth': 5})
+
+
+@pytest.mark.parametrize('name,value,message', [
+    ('qos_overrides./speed.depth', 5, "unknown parameter 'qos_overrides./speed.depth'"),
+    ('qos_overrides./contact_force.publisher.reliability', 'best_effort', 'unknown parameter'),
+    ('qos_overrides./odom.subscription.reliability', 'reliable', 'unknown parameter'),
+    ('qos_overrides./speed.subscription.durability', 'volatile', 'unknown parameter'),
+    ('qos_overrides./speed.subscription.reliability', 'sometimes', 'must be one of'),
+    ('qos_overrides./position.subscription.depth', 0, 'must be an integer in [1, 10000]'),
+])
+def test_qos_overrides_other_than_the_inputs_are_refused(name, value, message):
+    """Issue 24 defect 4: every qos_overrides.* name was accepted and ignored; only the
+    input subscriptions' reliability, history and depth are overridable."""
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        validate_parameters({name: value})
+    inputs = {'separate': ('/train1/speed', '/train1/position'), 'odometry': ('/odom',)}
+    assert validate_parameters({'qos_overrides./train1/speed.subscription.history': 'keep_all'},
+                               input_topics=inputs)
 
 
 @pytest.mark.parametrize('override,message', BAD)
@@ -151,7 +172,7 @@ def test_unusable_table_file_is_refused_and_left_alone(kind, tmp_path, small_tab
 
 
 def test_node_accepts_an_integer_literal_for_a_double(ros, tmp_path):
-    """The README's `-p table_max_speed_kmh:=320` killed the node (InvalidParameterType)."""
+    """docs/bags.md's `-p table_max_speed_kmh:=320` killed the node (InvalidParameterType)."""
     from rclpy.parameter import Parameter
     node = ros.add(predictor.PredictorNode(context=ros.ctx, parameter_overrides=[
         Parameter('table_max_speed_kmh', value=30), Parameter('table_step_kmh', value=5),
@@ -169,3 +190,19 @@ def test_use_sim_time_cannot_be_switched_at_runtime(ros, small_table_file):
     assert not result.successful and 'fixed at start-up' in result.reason
     assert node.get_parameter('use_sim_time').value is False
     assert not node.get_clock().ros_time_is_active
+
+
+def test_replay_namespace_option_selects_the_namespaced_section(tmp_path, capsys):
+    """fst-replay --namespace /train1 reads /train1/fst_predictor (issue 24, defect 3)."""
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**/fst_predictor:\n  ros__parameters:\n    stale_timeout_s: 2\n'
+                    '/train1/fst_predictor:\n  ros__parameters:\n    stale_timeout_s: 3\n')
+    assert parameters.resolve_parameters(params_file=path)['stale_timeout_s'] == 2.0
+    assert parameters.resolve_parameters(params_file=path,
+                                         namespace='/train1')['stale_timeout_s'] == 3.0
+    assert parameters.read_params_file(REPO / 'config' / 'predictor.yaml', '/train1') == \
+        parameters.node_defaults()         # the shipped defaults apply in any namespace
+    assert replay.main([BAG, '--out', str(tmp_path / 'o'), '--params-file', str(path),
+                        '--namespace', 'train1', '--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'namespace' in err[0]

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
@@ -22,6 +23,7 @@ from fst_ros.vehicle.table import HarmonicTable  # noqa: E402
 
 T0 = 1_700_000_000 * 10 ** 9
 SLABS, TOTAL = 'invert/slab_forces', 'invert/total_force'
+RELATIVE = 'invert/slab_forces_relative'
 
 
 def _stamp(msg):
@@ -64,27 +66,31 @@ def test_node_publishes_and_records_the_invert(ros, small_table_file, tmp_path):
     assert node.invert.state == 'on' and node.invert.table.complete     # built at start-up
     slabs = ros.collect(JointState, SLABS)
     totals = ros.collect(WrenchStamped, TOTAL)
+    relative = ros.collect(JointState, RELATIVE)
     diags = ros.collect(DiagnosticArray, '/diagnostics')
     samples = _samples()
     _publish(ros, samples)
     n = len(samples)
-    assert ros.wait_for(lambda: len(slabs) == n and len(totals) == n)
+    assert ros.wait_for(lambda: len(slabs) == n and len(totals) == n and len(relative) == n)
     table = HarmonicTable.load(small_table_file)
     params = {'invert.enabled': True, 'invert.table_file': '', 'invert.build': 'lazy'}
     engine = PredictorEngine(table, EngineConfig(),
                              invert=load_invert(params, table, log=lambda m: None))
-    for js, w, (stamp, v, x) in zip(slabs, totals, samples):
+    for js, w, r, (stamp, v, x) in zip(slabs, totals, relative, samples):
         engine.on_speed(stamp, 'track', v, stamp)
         ref = engine.on_position(stamp, 'track', x, stamp).invert
-        assert _stamp(js) == _stamp(w) == stamp and js.header.frame_id == 'track'
+        assert _stamp(js) == _stamp(w) == _stamp(r) == stamp and js.header.frame_id == 'track'
+        assert list(r.name) == list(relative[0].name) == list(ref.slot_names)  # fixed names
+        assert list(r.effort) == (0.0 - ref.slot_forces).tolist()
+        assert np.array_equal(r.position, ref.slot_joints, equal_nan=True)
         assert list(js.name) == list(ref.names)                  # 'everywhere/<j>'
         assert list(js.position) == ref.joints.tolist() and not list(js.velocity)
         assert list(js.effort) == (-ref.forces).tolist()         # bit for bit, z up
         assert w.wrench.force.z == -ref.total
         assert any(p <= x < p + table.track.L for p in js.position)
-    assert ros.wait_for(lambda: any(s.name == 'fst_ros predictor: invert'
+    assert ros.wait_for(lambda: any(s.name == '/fst_predictor: invert'
                                     for a in diags for s in a.status), timeout=5)
-    status = [s for a in diags for s in a.status if s.name == 'fst_ros predictor: invert'][-1]
+    status = [s for a in diags for s in a.status if s.name == '/fst_predictor: invert'][-1]
     vals = {kv.key: kv.value for kv in status.values}
     assert vals['state'] == 'on' and 'roughness not included' in status.message
     assert vals['speeds_computed'] == '19/19' and int(vals['loaded_slabs']) >= 5
@@ -94,7 +100,8 @@ def test_node_publishes_and_records_the_invert(ros, small_table_file, tmp_path):
               for t in read_metadata(bag)['topics_with_message_count']}
     hashes = BagReader(bag).type_hashes()
     for name, typ in (('/' + SLABS, 'sensor_msgs/msg/JointState'),
-                      ('/' + TOTAL, 'geometry_msgs/msg/WrenchStamped')):
+                      ('/' + TOTAL, 'geometry_msgs/msg/WrenchStamped'),
+                      ('/' + RELATIVE, 'sensor_msgs/msg/JointState')):
         assert recorded[name].type == typ and stated[name]['message_count'] == n
         assert hashes[name] == type_description_hash(typ) and hashes[name].startswith('RIHS01_')
         qos = recorded[name].offered_qos_profiles
@@ -118,7 +125,7 @@ def test_lazy_node_computes_the_speeds_it_needs(ros, small_table_file, tmp_path,
     _publish(ros, samples)
     assert ros.wait_for(lambda: len(slabs) == len(samples))
     assert node.invert.table.computed.sum() == 6                   # 45-70 km/h around 54
-    assert ros.wait_for(lambda: any(s.name == 'fst_ros predictor: invert' and s.level == b'\x01'
+    assert ros.wait_for(lambda: any(s.name == '/fst_predictor: invert' and s.level == b'\x01'
                                     and 'on demand' in s.message
                                     for a in diags for s in a.status), timeout=5)
     assert list((tmp_path / 'cache').glob('i_*.npz'))            # saved in the cache
@@ -133,7 +140,7 @@ def test_disabled_invert_has_no_topics(ros, small_table_file):
     assert ros.wait_for(lambda: ros.client.count_publishers('contact_force'))
     assert ros.client.count_publishers(SLABS) == 0
     status = node.engine.diagnostics(node.get_clock().now().nanoseconds)[-1]
-    assert status[0] == 'fst_ros predictor: invert' and status[2].startswith('disabled')
+    assert status[0] == '/fst_predictor: invert' and status[2].startswith('disabled')
 
 
 def test_installed_node_refuses_a_bad_invert_table_file(small_table_file, ros_domain_id,

@@ -146,7 +146,9 @@ def test_recording_stores_the_publishers_offered_qos_and_type_hash(ros, small_ta
     stated = {t['topic_metadata']['name']: t['topic_metadata']
               for t in read_metadata(bag)['topics_with_message_count']}
     assert sorted(recorded) == sorted(stated) == ['/contact_force', '/diagnostics',
-                                                  '/invert/slab_forces', '/invert/total_force',
+                                                  '/invert/slab_forces',
+                                                  '/invert/slab_forces_relative',
+                                                  '/invert/total_force',
                                                   '/position', '/rail_displacement', '/speed']
     assert _policies(recorded['/speed']) == [('best_effort', 'transient_local'),
                                              ('reliable', 'volatile')]
@@ -224,16 +226,16 @@ def test_bad_input_is_reported_and_the_node_keeps_running(ros, small_table_file)
                     return st, dict((kv.key, kv.value) for kv in st.values)
         return None, {}
 
-    assert ros.wait_for(lambda: status('fst_ros predictor: inputs')[1].get('position_jumps')
+    assert ros.wait_for(lambda: status('/fst_predictor: inputs')[1].get('position_jumps')
                         == '1', timeout=5)
-    st, values = status('fst_ros predictor: inputs')
+    st, values = status('/fst_predictor: inputs')
     assert values['invalid_speed'] == '2' and values['invalid_position'] == '1'
     assert values['wrong_frame_speed'] == '1' and values['wrong_frame_position'] == '1'
     assert values['out_of_order_position'] == '1'
     # nothing arrives any more: the inputs go stale, the node still publishes diagnostics
-    assert ros.wait_for(lambda: status('fst_ros predictor: inputs')[0].level == b'\x03',
+    assert ros.wait_for(lambda: status('/fst_predictor: inputs')[0].level == b'\x02',
                         timeout=5)
-    _, pred = status('fst_ros predictor: prediction')
+    _, pred = status('/fst_predictor: prediction')
     assert pred['absurd'] == '1'
     # and it still works
     ps.publish(_speed(t + 2_000_000_000, 10.0))
@@ -373,4 +375,34 @@ def test_sigterm_closes_the_bag_cleanly(ros_domain_id, small_table_file, tmp_pat
     assert counts['/diagnostics'] >= 3
     # an input is added at its first message: none came, so only the outputs are recorded
     assert sorted(counts) == ['/contact_force', '/diagnostics', '/invert/slab_forces',
-                              '/invert/total_force', '/rail_displacement']
+                              '/invert/slab_forces_relative', '/invert/total_force',
+                              '/rail_displacement']
+
+
+def test_a_speed_published_after_its_position_gives_the_replays_bits(ros, small_table_file):
+    """Issue 24 (defect 8): each position is published *before* the speed stamped with it;
+    the node waits for that speed and publishes what the replay of the same messages (speed
+    first, in log order) gives, bit for bit."""
+    from fst_ros.ros.predictor import PredictorNode
+    ros.add(PredictorNode(context=ros.ctx, parameter_overrides=[
+        Parameter('table_file', value=str(small_table_file)),
+        Parameter('input_reliability', value='reliable')]))
+    forces = ros.collect(WrenchStamped, 'contact_force')
+    ps = ros.client.create_publisher(TwistStamped, 'speed', 10)
+    pp = ros.client.create_publisher(PointStamped, 'position', 10)
+    assert ros.wait_for(lambda: ps.get_subscription_count() and pp.get_subscription_count()
+                        and ros.client.count_publishers('contact_force'))
+    time.sleep(0.3)
+    samples = _run(n=20)
+    t_sent = []
+    for stamp, v, x in samples:
+        pp.publish(_position(stamp, x))
+        time.sleep(0.02)             # the position surely arrives first
+        ps.publish(_speed(stamp, v))
+        t_sent.append(time.monotonic())
+        time.sleep(0.005)
+    assert ros.wait_for(lambda: len(forces) == len(samples))
+    ref = _reference(small_table_file, samples)
+    assert [f.wrench.force.z for f in forces] == [-r.force for r in ref]      # bit for bit
+    assert [f.header.stamp.sec * 10 ** 9 + f.header.stamp.nanosec for f in forces] == \
+        [s for s, _, _ in samples]
