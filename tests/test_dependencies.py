@@ -60,6 +60,9 @@ EXTRA_ONLY = {'distributed', 'dask', 'zstandard'}
 DECLARED_WITHOUT_IMPORT = {
     'std_msgs': 'std_msgs/Header inside every stamped message; fst_ros.bag.msgdefs reads '
                 'share/std_msgs/msg/Header.msg for the bag schemas',
+    'lifecycle_msgs': 'the lifecycle node (fst_ros.ros.predictor, rclpy.lifecycle) serves '
+                      'lifecycle_msgs/srv/ChangeState, GetState, ... and publishes '
+                      'lifecycle_msgs/msg/TransitionEvent; rclpy imports them for it',
 }
 
 MSG_TYPE = re.compile(r'^([a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z][A-Za-z0-9]*$')

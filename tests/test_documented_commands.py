@@ -321,6 +321,28 @@ REGISTRY = {
     HS_REPLAY: Run(('test_offline_replay_of_the_high_speed_run',
                     'test_node_with_table_max_speed_320_comes_up'), 'slow: builds 0-320 km/h'),
     RATE_REPLAY: Run(('test_rate_replay_exits_0_on_sigint',)),
+    # docs/dependencies.md: what a rosdep user installs (outside this venv: not run here)
+    **{line: NotRun('test_dependency_install_lines_pin_the_lock', why) for line, why in (
+        ('rosdep install --from-paths src --ignore-src -y',
+         'rosdep is not installable here; tests/test_dependencies.py checks that every import '
+         'is a package.xml dependency by its rosdep key, or a stated exception'),
+        ('python3 -m pip install --user --break-system-packages mcap==1.6.0 '
+         'threadpoolctl==3.8.0', 'installs into the user site (outside the test scratch)'),
+        ('python3 -m venv --system-site-packages ~/fst_venv', 'writes to the home directory'),
+        ('~/fst_venv/bin/python -m pip install mcap==1.6.0 threadpoolctl==3.8.0',
+         'installs into ~/fst_venv'),
+        ('. ~/fst_venv/bin/activate', 'activates ~/fst_venv'),
+        ('python3 -m pip install --user --break-system-packages rosbags==0.11.9 '
+         'mcap-ros2-support==0.6.0 pytest-xdist==3.8.0',
+         'installs into the user site (outside the test scratch)'))},
+    'python -m colcon build --packages-select fst_ros': Elsewhere(
+        'tests/test_layout.py::colcon_install',
+        'test_layout.py builds the package with the venv\'s colcon (the interpreter of the '
+        'venv, as the line has it); not rebuilt here'),
+    'make test-noble': Elsewhere(
+        'tests/test_suite_layout.py::test_the_noble_smoke_set_is_explicit',
+        'the third phase of make test (scripts/run_tests.sh) is make test-noble; running it '
+        'here would recurse; that test checks the set it runs'),
     # README, quick start and command-line tools
     'colcon build --packages-select fst_ros && . install/setup.sh': Elsewhere(
         'tests/test_layout.py::colcon_install',
@@ -1102,6 +1124,22 @@ def test_make_demo():
     assert lines[-1] == f'{REPO}/.venv/bin/python -m fst_ros.cli.demo'
     assert Path(f'{REPO}/.venv/bin/python').parent.samefile(VENV_BIN)
     assert 'demo.main([' in (TESTS / 'test_demo.py').read_text()
+
+
+def test_dependency_install_lines_pin_the_lock():
+    """docs/dependencies.md's install lines (not run: they write outside the test scratch)
+    install exactly the pins of requirements/top.txt, and name every package without a
+    rosdep key that tests/test_dependencies.py states."""
+    pins = dict(re.findall(r'^([A-Za-z0-9_.-]+)==(\S+)', (REPO / 'requirements' / 'top.txt')
+                           .read_text(), re.M))
+    lines = [c for c in documented() if ' pip install ' in c]
+    assert len(lines) == 3
+    named = set()
+    for line in lines:
+        for name, version in re.findall(r'(\S+)==(\S+)', line):
+            assert pins.get(name) == version, (line, name, version, pins.get(name))
+            named.add(name)
+    assert named == {'mcap', 'threadpoolctl', 'rosbags', 'mcap-ros2-support', 'pytest-xdist'}
 
 
 def test_make_test():

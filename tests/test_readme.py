@@ -108,6 +108,7 @@ def _documented_paths():
                 REPO / 'bags' / 'README.md']:
         for span in re.findall(r'`([^`\s]+)`', doc.read_text()):
             path = span.split(':=')[-1]                   # layout_file:=bags/tracks/x.yaml
+            path = path.split('::')[0]                     # a pytest node id: its file
             for prefix in _SHARE:
                 path = path[len(prefix):] if path.startswith(prefix) else path
             if ('/' not in path or path.startswith(('/', '~', '.'))
