@@ -12,7 +12,8 @@
 #      package) in a second venv with Ubuntu 24.04's numpy, scipy, matplotlib and PyYAML
 #      (requirements/noble.txt: what a sourced /opt/ros/jazzy runs with), made or reused by
 #      scripts/bootstrap_env.sh (FST_PINS=noble); `make test-noble` runs this phase alone.
-#      FST_SKIP_NOBLE=1 skips it (local runs).
+#      FST_SKIP_NOBLE=1 skips it (local runs). The venv is made in the background from the
+#      start of the first phase (downloads, mostly), so the phase itself runs only its tests.
 # Arguments go to every phase (a subset: `scripts/run_tests.sh tests/vehicle tests/invert`).
 # A phase that selects no test (pytest's exit 5) fails only when none selects any.
 #
@@ -39,6 +40,16 @@ for phase in "${phases[@]}"; do
        exit 2 ;;
   esac
 done
+noble=${FST_NOBLE_VENV:-.venv-noble}
+noble_pid=
+if [[ " ${phases[*]} " == *" noble "* ]] && [ "${phases[0]}" != noble ]; then
+  # the Noble venv is made (or checked) while the first phases run: mostly downloads, so
+  # the third phase then only runs its tests; its log is shown if it fails
+  ( FST_VENV=$noble FST_PINS=noble FST_EXTRAS= scripts/bootstrap_env.sh \
+      >"$scratch/noble_bootstrap.log" 2>&1 ) &
+  noble_pid=$!
+  trap 'kill "$noble_pid" 2>/dev/null; rm -rf "$scratch"' EXIT
+fi
 codes=()
 for i in "${!phases[@]}"; do
   phase=${phases[$i]}
@@ -52,16 +63,23 @@ for i in "${!phases[@]}"; do
       rc=$? ;;
     noble)
       # its own scratch directory: its tables are built with Noble's numpy and scipy
-      noble=${FST_NOBLE_VENV:-.venv-noble}
       mkdir -p "$scratch/noble"
-      if FST_VENV=$noble FST_PINS=noble FST_EXTRAS= scripts/bootstrap_env.sh; then
-        ready=$(($(date +%s) - t0))
+      if [ -n "$noble_pid" ]; then
+        wait "$noble_pid"; made=$?
+        cat "$scratch/noble_bootstrap.log"
+        how="made during the earlier phases, waited"
+      else
+        FST_VENV=$noble FST_PINS=noble FST_EXTRAS= scripts/bootstrap_env.sh; made=$?
+        how="ready in"
+      fi
+      if [ "$made" = 0 ]; then
+        ready="$how $(($(date +%s) - t0)) s"
         versions=$("$noble/bin/python" -c 'import numpy, scipy, matplotlib, yaml
 print(f"numpy {numpy.__version__}, scipy {scipy.__version__}, "
       f"matplotlib {matplotlib.__version__}, PyYAML {yaml.__version__}")')
         # printed by tests/conftest.py just above pytest's closing summary line
         FST_ROS_TEST_SCRATCH=$scratch/noble \
-        FST_ROS_PHASE_SUMMARY="run_tests: Noble phase ($versions): venv ready in $ready s" \
+        FST_ROS_PHASE_SUMMARY="run_tests: Noble phase ($versions): venv $ready" \
           "$noble/bin/python" -m pytest -p no:xdist -m noble_smoke "$@"
         rc=$?
       else
