@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 from fst_ros.invert import bearing, uniform
 from fst_ros.track import continuous
@@ -131,6 +132,7 @@ def test_distributed_force_integrates_to_the_slab_force(track):
     assert abs(0.5 * track.L * np.sum(wg * q) - F) < 1e-10 * abs(F)
 
 
+@pytest.mark.noble_smoke
 def test_direct_fixation_is_the_track_with_a_clamped_slab(track):
     """The residue receptance of rail on pads on the invert against the Periodic-Fourier
     solver with a massless slab on bearings 1e6 times stiffer than the pads."""
@@ -145,4 +147,4 @@ def test_direct_fixation_is_the_track_with_a_clamped_slab(track):
     # statics: the rail deflection integrates to 1/k1 (all the load through the pads)
     r = np.linspace(-40, 40, 80001)
     g = uniform.direct_fixation_receptance(track, r)
-    assert np.trapezoid(g.real, r) * track.k1 == pytest.approx(1.0, abs=1e-9)
+    assert trapezoid(g.real, r) * track.k1 == pytest.approx(1.0, abs=1e-9)
