@@ -93,7 +93,8 @@ def pytest_collection_modifyitems(config, items):
 
     - ``serial``: every test that talks DDS to live nodes (a ``ros_domain_id`` fixture or the
       ``ros`` marker); the others run on every core (pytest-xdist), these afterwards, one at a
-      time, on a machine no other test loads.
+      time, on a machine no other test loads.  A ``load_tolerant`` test (a node that refuses to start: it
+      needs a ROS domain, not DDS timing) stays in the parallel phase.
     - ``xdist_group``: the tests of a file that share a class-, module- or package-scoped
       fixture (an FE run, a table) go to one worker, which builds it once
       (``--dist loadgroup``); every other test is scheduled on its own.
@@ -104,7 +105,9 @@ def pytest_collection_modifyitems(config, items):
     for i, item in enumerate(items):
         path = item.nodeid.split('::')[0]
         first.setdefault(path, i)
-        if item.get_closest_marker('ros') or set(LIVE_DDS_FIXTURES) & set(item.fixturenames):
+        if item.get_closest_marker('load_tolerant'):
+            pass                  # a ROS domain, but nothing whose timing load changes
+        elif item.get_closest_marker('ros') or set(LIVE_DDS_FIXTURES) & set(item.fixturenames):
             item.add_marker(pytest.mark.serial)
         if _shares_a_fixture(item):
             item.add_marker(pytest.mark.xdist_group(path))

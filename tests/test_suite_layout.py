@@ -93,3 +93,18 @@ def test_live_dds_tests_are_serial_and_no_others():
     assert run.returncode == 0, run.stdout[-2000:]
     ids = [line for line in run.stdout.splitlines() if '::' in line]
     assert ids and all(i.startswith('tests/ros/test_dds.py') for i in ids)
+
+
+def test_load_tolerant_tests_with_a_ros_domain_stay_parallel():
+    """``load_tolerant`` (a node that refuses to start: a ROS domain, no DDS timing) keeps a
+    test with a ros_domain_id fixture in the parallel phase."""
+    def collected(marker):
+        run = subprocess.run([sys.executable, '-m', 'pytest', '--collect-only', '-q',
+                              '-p', 'no:cacheprovider', '-m', marker,
+                              'tests/predict/test_parameters.py'], cwd=TESTS.parent,
+                             capture_output=True, text=True, timeout=300)
+        assert run.returncode in (0, 5), run.stdout[-2000:]
+        return {line.split('[')[0] for line in run.stdout.splitlines() if '::' in line}
+    serial, parallel = collected('serial'), collected('not serial')
+    refused = 'tests/predict/test_parameters.py::test_unusable_record_bag_is_refused'
+    assert refused in parallel and refused not in serial

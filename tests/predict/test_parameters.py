@@ -78,6 +78,7 @@ def test_qos_overrides_other_than_the_inputs_are_refused(name, value, message):
 
 
 @pytest.mark.parametrize('override,message', BAD)
+@pytest.mark.load_tolerant
 def test_node_and_replay_refuse_bad_parameters_with_the_same_line(override, message, capsys,
                                                                  tmp_path, ros_domain_id):
     rc_node, node_err = _node(override, domain_id=ros_domain_id)
@@ -92,6 +93,7 @@ def test_node_and_replay_refuse_bad_parameters_with_the_same_line(override, mess
 
 
 @pytest.mark.parametrize('kind', ['file', 'non-empty', 'impossible'])
+@pytest.mark.load_tolerant
 def test_unusable_record_bag_is_refused(kind, tmp_path, capsys, ros_domain_id):
     path = {'file': tmp_path / 'f', 'non-empty': tmp_path / 'd',
             'impossible': tmp_path / 'f' / 'bag'}[kind]
@@ -147,6 +149,7 @@ def _tables(tmp_path, small_table_file):
 
 @pytest.mark.parametrize('kind', ['missing', 'garbage', 'truncated', 'pickled', 'mismatched',
                                   'bitflip'])
+@pytest.mark.load_tolerant
 def test_unusable_table_file_is_refused_and_left_alone(kind, tmp_path, small_table_file,
                                                        capsys, ros_domain_id):
     data = _tables(tmp_path, small_table_file)[kind]
