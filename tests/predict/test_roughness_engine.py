@@ -116,7 +116,7 @@ def test_constant_speed_total_matches_the_offline_response(kind, request):
     Compared where wheelset 1 is 1-75 m past the profile's start (x1 = 101-175 m): before
     it the band-limited profile (wavelengths 0.5-6 m kept out of a profile cut off at 100 m)
     already excites the wheel, which the online stretch (from 1 m before the span) omits: the
-    offline force at x1 = 95-99 m is 0.1-0.56 x rms (see the README, open issue).
+    offline force at x1 = 95-99 m is 0.1-0.56 x rms.
     Measured max error / rms of the roughness part: on the span 9.6e-3 (half), 3.5-4.8e-3
     (car); overall 1.24e-2 (half), 4.2-4.8e-3 (car); rail 1.4e-3 (half), 7.8e-4 (car).
     """
