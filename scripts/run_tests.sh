@@ -44,8 +44,9 @@ noble=${FST_NOBLE_VENV:-.venv-noble}
 noble_pid=
 if [[ " ${phases[*]} " == *" noble "* ]] && [ "${phases[0]}" != noble ]; then
   # the Noble venv is made (or checked) while the first phases run: mostly downloads, so
-  # the third phase then only runs its tests; its log is shown if it fails
-  ( FST_VENV=$noble FST_PINS=noble FST_EXTRAS= scripts/bootstrap_env.sh \
+  # the third phase then only runs its tests; at the lowest CPU priority (nice 19), so its
+  # unpacking takes the cores' idle time, not the tests'; its log is shown if it fails
+  ( FST_VENV=$noble FST_PINS=noble FST_EXTRAS= nice -n 19 scripts/bootstrap_env.sh \
       >"$scratch/noble_bootstrap.log" 2>&1 ) &
   noble_pid=$!
   trap 'kill "$noble_pid" 2>/dev/null; rm -rf "$scratch"' EXIT

@@ -9,6 +9,16 @@ from fst_ros.msgs.topics import TOPICS
 from fst_ros.predict.parameters import node_parameters
 
 
+#: rcl's errors (malformed --ros-args, invalid names, bad QoS override values). Their class
+#: (``RCLError``) has no public name in rclpy (only the private
+#: ``rclpy.impl.implementation_singleton``); it subclasses RuntimeError, which is caught.
+RCLError = RuntimeError
+
+
+class StartCancelled(Exception):
+    """Configure was cancelled: SIGINT/SIGTERM (or a shut-down context) came while the tables were being built."""
+
+
 def descriptor(desc, unit, lower=None, upper=None, choices=(), read_only=True):
     """ParameterDescriptor: description with the unit, choices in additional_constraints,
     the numeric range as integer_range or floating_point_range."""

@@ -1,7 +1,7 @@
 """The predictor's executor: single-threaded for everything but the lifecycle transitions."""
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 from rclpy.executors import (ConditionReachedException, ShutdownException,
                              SingleThreadedExecutor, TimeoutException)
@@ -45,7 +45,10 @@ class TransitionsInAThreadExecutor(SingleThreadedExecutor):
             done.result()
 
     def shutdown(self, timeout_sec=None):
-        """Shut down as the base class does; the worker finishes its transition alone."""
+        """Shut down as the base class does, after waiting up to ``timeout_sec`` (s) for a
+        transition still running in the worker (a start-up build stops at its next progress
+        report once the node's ``stop`` is set), so the node is not destroyed under it."""
+        wait(self._pending, timeout=timeout_sec)
         result = super().shutdown(timeout_sec)
-        self._worker.shutdown(wait=False)
+        self._worker.shutdown(wait=False, cancel_futures=True)
         return result

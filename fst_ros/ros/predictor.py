@@ -14,6 +14,7 @@ and activates (subscribes) itself; with ``-p autostart:=false`` it waits for
 """
 from __future__ import annotations
 
+import signal
 import sys
 import threading
 import time
@@ -31,6 +32,7 @@ from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverridingOptions
 
 from fst_ros.paramset import ParameterError
@@ -41,7 +43,7 @@ from fst_ros.bag import BagError
 from fst_ros.predict.engine import PredictorEngine, engine_config
 from fst_ros.predict.invert import check_invert, load_invert
 from fst_ros.predict.roughness import check_profiles, load_roughness
-from fst_ros.ros.descriptors import descriptor, one_line, print_help
+from fst_ros.ros.descriptors import RCLError, StartCancelled, descriptor, one_line, print_help
 from fst_ros.ros.executor import TransitionsInAThreadExecutor
 from fst_ros.ros.qos import OUTPUT_QOS, input_qos
 from fst_ros.ros.recording import RecordingMixin
@@ -53,17 +55,9 @@ from fst_ros.predict.parameters import (NODE_NAME, RCLPY_PARAMETERS, RUNTIME_PAR
 
 #: how often (wall time, s) the recording checks for messages that have waited long enough
 BAG_CHECK_PERIOD_S = 0.25
-#: rcl's errors (malformed --ros-args, invalid names, bad QoS override values). Their class
-#: (``RCLError``) has no public name in rclpy (only the private
-#: ``rclpy.impl.implementation_singleton``); it subclasses RuntimeError, which is caught.
-RCLError = RuntimeError
 #: what a failed configure or activate can raise: bad parameters or files (one line each)
 CONFIGURE_ERRORS = (ParameterError, BagError, ParameterException, NameValidationException,
                     InvalidQosOverridesError, ValueError, RuntimeError)
-
-
-class StartCancelled(Exception):
-    """Configure was cancelled: the context shut down while the tables were being built."""
 
 
 class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
@@ -93,7 +87,7 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
     guards the engine and the entities the transitions create and destroy.
     """
 
-    def __init__(self, *, start=True, **kwargs):
+    def __init__(self, *, start=True, stop=None, **kwargs):
         # every requested override becomes a declared parameter (rclpy's public route to the
         # values of -p and --params-file); configure validates them, then declares each node
         # parameter again with its type, range and descriptor
@@ -102,6 +96,8 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
         self._transitions = MutuallyExclusiveCallbackGroup()
         LifecycleNodeMixin.__init__(self, callback_group=self._transitions)
         self._lock = threading.RLock()
+        #: set on SIGINT/SIGTERM by ``main``: a start-up build stops at its next progress report
+        self.stop = stop if stop is not None else threading.Event()
         self.autostart = self._requested_autostart()
         self.p = self.engine = self.bag = self.table = None
         self.configure_error = None      # why the last configure failed (an exception)
@@ -361,10 +357,9 @@ class PredictorNode(RecordingMixin, LifecycleNodeMixin, Node):
         return progress
 
     def _still_starting(self):
-        """Raise :class:`StartCancelled` once the context is shut down (SIGINT/SIGTERM while
-        configure builds a table in the transitions' thread): the build stops at its next
-        progress report instead of running on, and logging, after the node is gone."""
-        if not self.context.ok():
+        """Raise :class:`StartCancelled` on SIGINT/SIGTERM (or a shut-down context) while
+        configure builds a table: the build stops at its next progress report."""
+        if self.stop.is_set() or not self.context.ok():
             raise StartCancelled('the node is shutting down')
 
     def _log(self, level):
@@ -547,14 +542,19 @@ def main(args=None):
     if any(a in ('-h', '--help') for a in args[1:]):
         print_help(__doc__)
         return 0
+    # SIGINT/SIGTERM set a flag the loop reads (rclpy's handlers shut the context down under a
+    # running callback: SIGSEGV in the teardown, seen twice in suite runs); then, in order
+    stop = threading.Event()
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:                  # malformed --ros-args
         print(f'predictor: {one_line(exc)}', file=sys.stderr)
         return 2
+    previous = {sig: signal.signal(sig, lambda signum, frame: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     node = executor = None
     try:
-        node = PredictorNode(start=False)
+        node = PredictorNode(start=False, stop=stop)
         # the transitions (the table build) in a worker thread; the parameter services,
         # timers and inputs in this one, in the single-threaded executor's order
         executor = TransitionsInAThreadExecutor(node._transitions)
@@ -571,7 +571,7 @@ def main(args=None):
             # first /clock, and a player waits for the inputs' subscriptions before sending it
             timer = node.create_timer(0.0, autostart, callback_group=node._transitions,
                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
-        while rclpy.ok() and not node.finalized and not failed:
+        while rclpy.ok() and not stop.is_set() and not node.finalized and not failed:
             executor.spin_once(timeout_sec=0.2)
         if failed:
             raise failed[0]
@@ -579,7 +579,7 @@ def main(args=None):
         pass
     except (ParameterError, BagError, ParameterException, NameValidationException,
             InvalidQosOverridesError, RCLError) as exc:
-        if not rclpy.ok():                   # SIGINT/SIGTERM shut the context down mid-start
+        if stop.is_set() or not rclpy.ok():  # SIGINT/SIGTERM during the start: a clean exit
             return 0
         print(f'predictor: {one_line(exc)}', file=sys.stderr)
         return 2
@@ -589,6 +589,8 @@ def main(args=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
 
 
