@@ -11,7 +11,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, TwistStamped, WrenchStamped  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from test_predictor_node import _position, _run, _speed  # noqa: E402
+from test_predictor_node import _connected_inputs, _position, _run, _speed  # noqa: E402
 
 OK, WARN, ERROR = b'\x00', b'\x01', b'\x02'
 
@@ -168,11 +168,7 @@ def test_positions_held_at_deactivate_and_destroy_are_answered(ros, small_table_
     spinner = NodeSpinner(ros, node)
     try:
         forces = ros.collect(WrenchStamped, 'contact_force')
-        ps = ros.client.create_publisher(TwistStamped, 'speed', 10)
-        pp = ros.client.create_publisher(PointStamped, 'position', 10)
-        assert ros.wait_for(lambda: ps.get_subscription_count() and pp.get_subscription_count()
-                            and ros.client.count_publishers('contact_force'))
-        time.sleep(0.3)
+        ps, pp = _connected_inputs(ros)
         (t0, v, x0), (t1, _, x1), (t2, _, x2) = _run(n=3)
         ps.publish(_speed(t0, v))
         time.sleep(0.05)

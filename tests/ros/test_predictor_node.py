@@ -58,14 +58,20 @@ def _reference(table_file, samples):
     return outs
 
 
-def _publish_run(ros, samples, spacing=0.004):
+def _connected_inputs(ros):
+    """(speed, position) publishers, once the node subscribes to both and its outputs reach
+    our subscriptions (so the first input sent is answered where we listen)."""
     ps = ros.client.create_publisher(TwistStamped, 'speed', 10)
     pp = ros.client.create_publisher(PointStamped, 'position', 10)
     assert ros.wait_for(lambda: ps.get_subscription_count() and pp.get_subscription_count())
-    # and the node's outputs reach our subscriptions before the first input is sent
     assert ros.wait_for(lambda: ros.client.count_publishers('contact_force') and
                         ros.client.count_publishers('rail_displacement'))
     time.sleep(0.3)
+    return ps, pp
+
+
+def _publish_run(ros, samples, spacing=0.004):
+    ps, pp = _connected_inputs(ros)
     for stamp, v, x in samples:
         ps.publish(_speed(stamp, v))
         time.sleep(spacing)          # speed first: each position sees its own speed
@@ -388,18 +394,12 @@ def test_a_speed_published_after_its_position_gives_the_replays_bits(ros, small_
         Parameter('table_file', value=str(small_table_file)),
         Parameter('input_reliability', value='reliable')]))
     forces = ros.collect(WrenchStamped, 'contact_force')
-    ps = ros.client.create_publisher(TwistStamped, 'speed', 10)
-    pp = ros.client.create_publisher(PointStamped, 'position', 10)
-    assert ros.wait_for(lambda: ps.get_subscription_count() and pp.get_subscription_count()
-                        and ros.client.count_publishers('contact_force'))
-    time.sleep(0.3)
+    ps, pp = _connected_inputs(ros)
     samples = _run(n=20)
-    t_sent = []
     for stamp, v, x in samples:
         pp.publish(_position(stamp, x))
         time.sleep(0.02)             # the position surely arrives first
         ps.publish(_speed(stamp, v))
-        t_sent.append(time.monotonic())
         time.sleep(0.005)
     assert ros.wait_for(lambda: len(forces) == len(samples))
     ref = _reference(small_table_file, samples)
